@@ -1,0 +1,307 @@
+"""``Mesh``: a triangle mesh indexed once for fast queries by the Rust engine."""
+
+from __future__ import annotations
+
+import os
+from enum import StrEnum
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from cams import _geom
+from cams.checks import as_float_array, as_index_array
+from cams.constants import CONTACT_DISTANCE, CONTACT_NORMAL_ANGLE, PENETRATION_DEPTH
+from cams.errors import InvalidInputError, InvalidMeshError
+from cams.geometry.contact import ContactPatch, ContactProjection
+from cams.geometry.metrics import HandPartFrames
+from cams.geometry.sdf import SignedDistance
+
+if TYPE_CHECKING:
+    import trimesh
+
+__all__ = ["Mesh", "SignMode", "num_threads", "set_num_threads"]
+
+
+class SignMode(StrEnum):
+    """How a mesh's inside is decided.
+
+    PSEUDONORMAL: angle-weighted pseudo-normal of the closest feature; exact on closed,
+    consistently oriented meshes. WINDING: generalized winding number > 1/2 (fast far-field
+    approximation); robust on meshes with holes, overlaps or a few flipped faces.
+    """
+
+    PSEUDONORMAL = "pseudonormal"
+    WINDING = "winding"
+
+
+def set_num_threads(threads: int) -> None:
+    """Set how many threads the engine's batch queries use (0: back to the default).
+
+    The default is ``$CAMS_NUM_THREADS`` or else the number of cores.
+    """
+    if not isinstance(threads, int) or threads < 0:
+        raise InvalidInputError(f"threads must be an integer >= 0, got {threads!r}")
+    _geom.set_num_threads(threads)
+
+
+def num_threads() -> int:
+    """How many threads the engine's batch queries use."""
+    return _geom.num_threads()
+
+
+class Mesh:
+    """An immutable triangle mesh, validated, welded and indexed for queries.
+
+    Vertices with identical positions are welded and degenerate triangles dropped; ids that
+    queries return refer to the cleaned :attr:`vertices` and :attr:`faces`
+    (:attr:`source_faces` and :attr:`welded_index` map back to the input).
+
+    Convention: metres; faces counter-clockwise seen from outside; signed distance is
+    **negative inside**.
+
+    Args:
+        vertices: (V, 3) float, positions.
+        faces: (F, 3) int, vertex indices per triangle.
+
+    Raises:
+        InvalidMeshError: empty mesh, non-finite vertex, face index out of range, or no
+            triangle with a non-zero area.
+        ShapeError, DTypeError: arrays of the wrong shape or type.
+    """
+
+    def __init__(self, vertices: npt.ArrayLike, faces: npt.ArrayLike) -> None:
+        v = as_float_array(vertices, ("V", 3), "vertices", finite=False)
+        f = as_index_array(faces, ("F", 3), "faces")
+        self._input = (v, f)
+        self._engine = _geom.Mesh(v, f)
+        self._vertices = self._engine.vertices
+        self._faces = self._engine.faces
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def from_trimesh(cls, mesh: trimesh.Trimesh) -> Mesh:
+        """A mesh from a :class:`trimesh.Trimesh` (its vertices and faces as given)."""
+        return cls(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Mesh:
+        """Load a mesh file (OBJ, STL, PLY, GLB, OFF: whatever trimesh reads), all parts merged.
+
+        Raises:
+            FileNotFoundError: no file at ``path``.
+            InvalidMeshError: the file holds no triangles, or they are invalid.
+        """
+        import trimesh
+
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
+        try:
+            loaded = trimesh.load(path, force="mesh", process=False)
+        except Exception as err:  # trimesh raises many types for unreadable files
+            raise InvalidMeshError(f"cannot read a triangle mesh from {path!r}: {err}") from None
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise InvalidMeshError(f"{os.fspath(path)!r} holds no triangles")
+        return cls.from_trimesh(loaded)
+
+    def to_trimesh(self) -> trimesh.Trimesh:
+        """The cleaned mesh as a :class:`trimesh.Trimesh` (no further processing)."""
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+    def __reduce__(self) -> tuple[type[Mesh], tuple[np.ndarray, np.ndarray]]:
+        # Rebuild from the original input so every id stays the same after unpickling.
+        return (Mesh, self._input)
+
+    def __repr__(self) -> str:
+        return repr(self._engine)
+
+    # -- data ---------------------------------------------------------------------------
+    @property
+    def vertices(self) -> np.ndarray:
+        """(V, 3) float64, the welded vertices."""
+        return self._vertices
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(F, 3) int64, the kept faces, indexing :attr:`vertices`."""
+        return self._faces
+
+    @property
+    def source_faces(self) -> np.ndarray:
+        """(F,) int64, for each kept face the input face it came from."""
+        return self._engine.source_faces
+
+    @property
+    def welded_index(self) -> np.ndarray:
+        """(V_in,) int64, for each input vertex the welded vertex it became."""
+        return self._engine.welded_index
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) float64, unit face normals."""
+        return self._engine.face_normals
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        """(V, 3) float64, unit angle-weighted vertex normals."""
+        return self._engine.vertex_normals
+
+    @property
+    def is_closed(self) -> bool:
+        """Whether every edge is shared by exactly two faces (watertight)."""
+        return self._engine.is_closed
+
+    @property
+    def is_oriented(self) -> bool:
+        """Whether neighbouring faces agree on orientation (and no edge has three faces)."""
+        return self._engine.is_oriented
+
+    @property
+    def volume(self) -> float:
+        """Signed enclosed volume (m³; positive for a closed outward-oriented mesh)."""
+        return self._engine.signed_volume
+
+    @property
+    def area(self) -> float:
+        """Surface area (m²)."""
+        return self._engine.area
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64, min and max corners of the bounding box."""
+        return self._engine.bounds
+
+    # -- queries ------------------------------------------------------------------------
+    def signed_distance(
+        self,
+        points: npt.ArrayLike,
+        sign: SignMode | str = SignMode.PSEUDONORMAL,
+        max_distance: float | None = None,
+    ) -> SignedDistance:
+        """Signed distance of each point to the surface, **negative inside**.
+
+        Args:
+            points: (N, 3) float, mesh frame.
+            sign: how inside is decided (:class:`SignMode`).
+            max_distance: skip the closest-point search beyond this distance; such points get
+                distance ``±inf`` (the sign from the winding number), face -1 and NaN rows.
+
+        Returns:
+            :class:`SignedDistance` with distance (N,), closest (N, 3), face (N,), normal (N, 3).
+        """
+        p = as_float_array(points, ("N", 3), "points")
+        limit = np.inf if max_distance is None else float(max_distance)
+        d, c, f, n = self._engine.signed_distance(p, _sign(sign), limit)
+        return SignedDistance(distance=d, closest=c, face=f, normal=n)
+
+    def winding_number(self, points: npt.ArrayLike) -> np.ndarray:
+        """(N,) generalized winding number of each point: 1 inside, 0 outside a closed mesh."""
+        return self._engine.winding_number(as_float_array(points, ("N", 3), "points"))
+
+    def contains(
+        self, points: npt.ArrayLike, sign: SignMode | str = SignMode.WINDING
+    ) -> np.ndarray:
+        """(N,) bool, whether each point is inside (by the winding number unless told)."""
+        if SignMode(_sign(sign)) is SignMode.WINDING:
+            return self.winding_number(points) > 0.5
+        return self.signed_distance(points, sign=sign).distance < 0
+
+    def project_contact(
+        self,
+        positions: npt.ArrayLike,
+        normals: npt.ArrayLike,
+        max_angle: float = CONTACT_NORMAL_ANGLE,
+    ) -> ContactProjection:
+        """Match predicted contacts (position + normal) onto the surface.
+
+        For each query, the surface point nearest ``positions[i]`` among the faces whose unit
+        normal is within ``max_angle`` degrees of ``normals[i]``.
+
+        Args:
+            positions: (N, 3) float, mesh frame.
+            normals: (N, 3) float, any non-zero length (normalised here).
+            max_angle: cone half-angle in degrees, 0 to 180.
+        """
+        p = as_float_array(positions, ("N", 3), "positions")
+        n = as_float_array(normals, (p.shape[0], 3), "normals")
+        point, normal, face, distance = self._engine.project_contact(p, n, float(max_angle))
+        return ContactProjection(point=point, normal=normal, face=face, distance=distance)
+
+    def contact_patch(
+        self,
+        position: npt.ArrayLike,
+        normal: npt.ArrayLike,
+        max_angle: float = CONTACT_NORMAL_ANGLE,
+    ) -> ContactPatch | None:
+        """The contact patch of the paper's released code, or None when no vertex qualifies.
+
+        The vertices whose normal is within ``max_angle`` degrees of ``normal`` are split into
+        edge-connected patches; the patch holding the accepted vertex nearest ``position``
+        is returned.
+        """
+        p = as_float_array(position, (3,), "position")
+        n = as_float_array(normal, (3,), "normal")
+        found = self._engine.contact_patch(tuple(p), tuple(n), float(max_angle))
+        if found is None:
+            return None
+        ids, nearest = found
+        return ContactPatch(
+            vertices=ids,
+            nearest=int(nearest),
+            positions=self.vertices[ids],
+            normals=self.vertex_normals[ids],
+        )
+
+    def hand_part_frames(
+        self,
+        hand: npt.ArrayLike,
+        poses: npt.ArrayLike | None = None,
+        axis: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+        penetration_depth: float = PENETRATION_DEPTH,
+        contact_distance: float = CONTACT_DISTANCE,
+        sign: SignMode | str = SignMode.PSEUDONORMAL,
+    ) -> HandPartFrames:
+        """Per-frame penetration, contact and torque of a hand sequence against this part.
+
+        Args:
+            hand: (T, V, 3) float, hand vertices, world frame.
+            poses: (T, 4, 4) float, the part's pose (part frame -> world) per frame;
+                identity when None.
+            axis: (origin (3,), direction (3,)) in the part frame, for the torque of a unit
+                push along the inward normal at each contact; no torque when None.
+            penetration_depth: metres; deeper vertices count as penetrating.
+            contact_distance: metres; vertices inside or this close are in contact.
+            sign: how inside is decided.
+        """
+        h = as_float_array(hand, ("T", "V", 3), "hand")
+        if poses is None:
+            m = np.broadcast_to(np.eye(4), (h.shape[0], 4, 4)).copy()
+        else:
+            m = as_float_array(poses, (h.shape[0], 4, 4), "poses")
+        origin = direction = None
+        if axis is not None:
+            origin = tuple(as_float_array(axis[0], (3,), "axis origin"))
+            direction = tuple(as_float_array(axis[1], (3,), "axis direction"))
+        out = self._engine.hand_part_frames(
+            h, m, origin, direction, float(penetration_depth), float(contact_distance), _sign(sign)
+        )
+        return HandPartFrames(
+            depth=out["depth"],
+            penetrating_share=out["penetrating_share"],
+            max_depth=out["max_depth"],
+            contact=out["contact"],
+            contact_points=out["contact_points"],
+            contact_normals=out["contact_normals"],
+            torque=out.get("torque"),
+        )
+
+
+def _sign(sign: SignMode | str) -> str:
+    try:
+        return SignMode(sign).value
+    except ValueError:
+        raise InvalidInputError(
+            f"sign must be one of {[m.value for m in SignMode]}, got {sign!r}"
+        ) from None

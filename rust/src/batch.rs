@@ -1,0 +1,239 @@
+//! Batched queries: validate a whole batch once, then run it on the engine's thread pool.
+//!
+//! Results are struct-of-arrays, row `i` answering query `i`, so the bindings hand them to
+//! numpy without reshuffling.
+
+use crate::error::{check_finite_rows, GeomError};
+use crate::math::{point, vector, Real, Vector3};
+use crate::mesh::Mesh;
+use crate::parallel::{map_in_order, map_indices};
+use crate::query::sdf::{SignMode, SignedDistance};
+
+/// Signed distances of a batch of points. Face `-1` and NaN rows mark points beyond
+/// `max_distance`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignedDistanceBatch {
+    /// Signed distance, negative inside (`±inf` beyond `max_distance`).
+    pub distance: Vec<Real>,
+    /// Closest surface point.
+    pub closest: Vec<[Real; 3]>,
+    /// Face of the closest point (index into [`Mesh::faces`]), `-1` beyond `max_distance`.
+    pub face: Vec<i64>,
+    /// Unit outward pseudo-normal at the closest point.
+    pub normal: Vec<[Real; 3]>,
+}
+
+/// Contact projections of a batch of (position, normal) queries. Face `-1` and NaN rows mark
+/// queries with no face within the angle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactBatch {
+    /// The matched surface point.
+    pub point: Vec<[Real; 3]>,
+    /// The unit normal of its face.
+    pub normal: Vec<[Real; 3]>,
+    /// Its face (index into [`Mesh::faces`]), `-1` when none is within the angle.
+    pub face: Vec<i64>,
+    /// Distance from the query position to the matched point.
+    pub distance: Vec<Real>,
+}
+
+const NAN3: [Real; 3] = [Real::NAN; 3];
+
+/// Points per warm-started run of a spatially sorted batch.
+const WARM_START_CHUNK: usize = 256;
+
+/// Indices of `points` sorted along a Morton (Z-order) curve over their bounding box, so that
+/// consecutive queries are close and each can start from the previous one's answer.
+#[must_use]
+pub fn spatial_order(points: &[[Real; 3]]) -> Vec<u32> {
+    let (lo, hi) = points
+        .iter()
+        .fold(([Real::MAX; 3], [Real::MIN; 3]), |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+            )
+        });
+    let cell = (0..3)
+        .map(|k| (hi[k] - lo[k]).max(Real::MIN_POSITIVE))
+        .fold(0.0, Real::max);
+    let scale = Real::from((1u32 << 21) - 1) / cell;
+    let mut keyed: Vec<(u64, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            // Quantise to 21 bits per axis (clamped: the cast saturates) and interleave.
+            let q = [0, 1, 2].map(|k| ((p[k] - lo[k]) * scale) as u64);
+            (
+                spread_bits(q[0]) | (spread_bits(q[1]) << 1) | (spread_bits(q[2]) << 2),
+                i as u32,
+            )
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Spreads the low 21 bits of `x` so that two zero bits separate each.
+fn spread_bits(x: u64) -> u64 {
+    let mut x = x & 0x1f_ffff;
+    x = (x | x << 32) & 0x1f_0000_0000_ffff;
+    x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
+}
+
+fn check_max_distance(max_distance: Real) -> Result<(), GeomError> {
+    if max_distance.is_nan() || max_distance <= 0.0 {
+        return Err(GeomError::BadParameter {
+            name: "max_distance",
+            expected: "a positive distance (or inf for no limit)",
+            value: max_distance,
+        });
+    }
+    Ok(())
+}
+
+/// The cosine of a cone half-angle given in degrees, checked to lie in `[0, 180]`.
+///
+/// # Errors
+/// [`GeomError::BadParameter`] outside that range.
+pub fn cos_of_angle_degrees(max_angle_degrees: Real) -> Result<Real, GeomError> {
+    if !(0.0..=180.0).contains(&max_angle_degrees) {
+        return Err(GeomError::BadParameter {
+            name: "max_angle",
+            expected: "an angle in degrees between 0 and 180",
+            value: max_angle_degrees,
+        });
+    }
+    Ok(max_angle_degrees.to_radians().cos())
+}
+
+/// Unit versions of a batch of directions.
+///
+/// # Errors
+/// [`GeomError::NonFiniteInput`] or [`GeomError::ZeroDirection`].
+pub fn unit_directions(name: &'static str, rows: &[[Real; 3]]) -> Result<Vec<Vector3>, GeomError> {
+    check_finite_rows(name, rows)?;
+    rows.iter()
+        .enumerate()
+        .map(|(index, r)| {
+            vector(*r)
+                .try_normalize(0.0)
+                .filter(|n| n.iter().all(|x| x.is_finite()))
+                .ok_or(GeomError::ZeroDirection { name, index })
+        })
+        .collect()
+}
+
+impl Mesh {
+    /// Signed distance (negative inside) of every point, on the engine's thread pool.
+    ///
+    /// # Errors
+    /// [`GeomError::NonFiniteInput`] for a NaN or inf point, [`GeomError::BadParameter`] for a
+    /// `max_distance` that is not positive.
+    pub fn signed_distance_batch(
+        &self,
+        points: &[[Real; 3]],
+        mode: SignMode,
+        max_distance: Real,
+    ) -> Result<SignedDistanceBatch, GeomError> {
+        check_finite_rows("points", points)?;
+        check_max_distance(max_distance)?;
+        let order = spatial_order(points);
+        let mut rows = vec![None; points.len()];
+        let visited = map_in_order(&order, WARM_START_CHUNK, |i, hint: &mut Option<u32>| {
+            let sd = self.signed_distance_hinted(&point(points[i]), mode, max_distance, *hint);
+            *hint = sd.closest.map(|c| c.face).or(*hint);
+            sd
+        });
+        for (i, sd) in visited {
+            rows[i as usize] = Some(sd);
+        }
+        let rows: Vec<SignedDistance> = rows.into_iter().flatten().collect();
+        let mut out = SignedDistanceBatch {
+            distance: Vec::with_capacity(rows.len()),
+            closest: Vec::with_capacity(rows.len()),
+            face: Vec::with_capacity(rows.len()),
+            normal: Vec::with_capacity(rows.len()),
+        };
+        for row in rows {
+            out.distance.push(row.distance);
+            out.normal.push(row.normal.into());
+            match row.closest {
+                Some(c) => {
+                    out.closest.push(c.point.into());
+                    out.face.push(i64::from(c.face));
+                }
+                None => {
+                    out.closest.push(NAN3);
+                    out.face.push(-1);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Winding number of every point (fast far-field approximation).
+    ///
+    /// # Errors
+    /// [`GeomError::NonFiniteInput`] for a NaN or inf point.
+    pub fn winding_number_batch(&self, points: &[[Real; 3]]) -> Result<Vec<Real>, GeomError> {
+        check_finite_rows("points", points)?;
+        Ok(map_indices(points.len(), |i| {
+            self.winding_number(&point(points[i]))
+        }))
+    }
+
+    /// Contact projection of every (position, normal) query: the nearest surface point among
+    /// faces whose normal is within `max_angle_degrees` of the query normal.
+    ///
+    /// # Errors
+    /// [`GeomError::NonFiniteInput`], [`GeomError::ZeroDirection`],
+    /// [`GeomError::LengthMismatch`] or [`GeomError::BadParameter`].
+    pub fn project_contact_batch(
+        &self,
+        positions: &[[Real; 3]],
+        normals: &[[Real; 3]],
+        max_angle_degrees: Real,
+    ) -> Result<ContactBatch, GeomError> {
+        check_finite_rows("positions", positions)?;
+        if normals.len() != positions.len() {
+            return Err(GeomError::LengthMismatch {
+                name: "normals",
+                expected: positions.len(),
+                actual: normals.len(),
+            });
+        }
+        let normals = unit_directions("normals", normals)?;
+        let cos_max = cos_of_angle_degrees(max_angle_degrees)?;
+        let rows = map_indices(positions.len(), |i| {
+            self.project_contact(&point(positions[i]), &normals[i], cos_max)
+        });
+        let mut out = ContactBatch {
+            point: Vec::with_capacity(rows.len()),
+            normal: Vec::with_capacity(rows.len()),
+            face: Vec::with_capacity(rows.len()),
+            distance: Vec::with_capacity(rows.len()),
+        };
+        for row in rows {
+            match row {
+                Some(c) => {
+                    out.point.push(c.point.into());
+                    out.normal.push(c.normal.into());
+                    out.face.push(i64::from(c.face));
+                    out.distance.push(c.distance);
+                }
+                None => {
+                    out.point.push(NAN3);
+                    out.normal.push(NAN3);
+                    out.face.push(-1);
+                    out.distance.push(Real::NAN);
+                }
+            }
+        }
+        Ok(out)
+    }
+}

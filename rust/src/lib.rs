@@ -1,0 +1,31 @@
+//! The CAMS geometry engine: signed distance, contact projection and per-frame hand-object
+//! metrics on triangle meshes, in `f64`, batched over a rayon pool.
+//!
+//! - [`Mesh`] validates and indexes a triangle mesh once ([`mesh`]).
+//! - [`query`] asks things of one point: closest point, signed distance (negative inside),
+//!   winding number, contact projection and contact patches.
+//! - [`batch`] runs those queries over arrays of points in parallel.
+//! - [`metrics`] runs the per-frame penetration, contact and torque kernels over a hand
+//!   vertex sequence against a moving part.
+//!
+//! The BVH and its best-first search are parry's; the point-triangle kernels, pseudo-normals,
+//! winding-number tree and metrics are this crate's. With the `python` feature the crate is
+//! also the extension module `cams._geom`.
+#![warn(missing_docs)]
+#![deny(unused_results)]
+
+pub mod batch;
+pub mod error;
+pub mod math;
+pub mod mesh;
+pub mod metrics;
+pub mod parallel;
+pub mod query;
+pub mod triangle;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use error::GeomError;
+pub use mesh::Mesh;
+pub use query::sdf::{SignMode, SignedDistance};

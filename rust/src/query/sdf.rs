@@ -1,0 +1,201 @@
+//! Closest point and signed distance.
+//!
+//! # Sign
+//! Negative inside, positive outside. Two ways to decide inside:
+//! - [`SignMode::PseudoNormal`] (default): the angle-weighted pseudo-normal of the closest
+//!   feature (Bærentzen & Aanæs 2005). Exact and cheap on closed, consistently oriented meshes.
+//! - [`SignMode::Winding`]: the generalized winding number, inside where it exceeds 1/2. Robust
+//!   on meshes with holes, overlapping parts or a few flipped faces.
+//!
+//! The distance itself is always the exact unsigned distance to the closest triangle.
+
+use crate::math::{Point3, Real, Vector3};
+use crate::mesh::Mesh;
+use crate::query::squared_distance_to_node;
+use crate::triangle::{closest_point, Feature};
+
+/// How the inside of a mesh is decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SignMode {
+    /// Angle-weighted pseudo-normal of the closest feature.
+    #[default]
+    PseudoNormal,
+    /// Generalized winding number > 1/2 (fast far-field approximation).
+    Winding,
+}
+
+/// The closest point of a mesh to a query point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosestPoint {
+    /// The closest point on the surface.
+    pub point: Point3,
+    /// The face it lies on (an index into [`Mesh::faces`]).
+    pub face: u32,
+    /// The feature of that face it lies on.
+    pub feature: Feature,
+    /// Squared distance from the query.
+    pub squared_distance: Real,
+}
+
+/// Signed distance of one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignedDistance {
+    /// Signed distance, negative inside. `±inf` when the surface is farther than the query's
+    /// `max_distance` (the sign is still known: it comes from the winding number).
+    pub distance: Real,
+    /// The closest surface point, or `None` beyond `max_distance`.
+    pub closest: Option<ClosestPoint>,
+    /// Unit pseudo-normal of the closest feature (face, edge or vertex normal), pointing out.
+    pub normal: Vector3,
+}
+
+impl Mesh {
+    /// The closest surface point to `p`, if one lies within `max_distance`.
+    #[must_use]
+    pub fn closest_point(&self, p: &Point3, max_distance: Real) -> Option<ClosestPoint> {
+        self.closest_point_where(p, max_distance, |_| true)
+    }
+
+    /// [`Mesh::closest_point`], warm-started from a face near the answer (`hint`, for example
+    /// the answer for the previous point of a spatially sorted batch).
+    ///
+    /// The distance to the hinted face bounds the search, which then prunes most of the tree.
+    /// The result is the same as without the hint, up to the choice among equidistant faces.
+    #[must_use]
+    pub fn closest_point_hinted(
+        &self,
+        p: &Point3,
+        max_distance: Real,
+        hint: u32,
+    ) -> Option<ClosestPoint> {
+        let candidate = self.closest_point_on_face(p, hint);
+        if candidate.squared_distance.sqrt() > max_distance {
+            return self.closest_point(p, max_distance);
+        }
+        // Slightly above the candidate's distance, so that the search can return the
+        // candidate itself; it returns a strictly better face or the candidate again.
+        let bound = candidate.squared_distance * (1.0 + 1e-9) + Real::MIN_POSITIVE;
+        Some(
+            self.closest_point_where(p, bound.sqrt(), |_| true)
+                .unwrap_or(candidate),
+        )
+    }
+
+    /// The closest point of face `face` to `p`.
+    #[inline]
+    fn closest_point_on_face(&self, p: &Point3, face: u32) -> ClosestPoint {
+        let [a, b, c] = self.triangle(face);
+        let (point, feature) = closest_point(p, &a, &b, &c);
+        ClosestPoint {
+            point,
+            face,
+            feature,
+            squared_distance: (point - p).norm_squared(),
+        }
+    }
+
+    /// The closest point to `p` among the faces that `accept`, within `max_distance`.
+    pub(crate) fn closest_point_where(
+        &self,
+        p: &Point3,
+        max_distance: Real,
+        accept: impl Fn(u32) -> bool,
+    ) -> Option<ClosestPoint> {
+        let max_cost = if max_distance.is_finite() {
+            max_distance * max_distance
+        } else {
+            Real::MAX
+        };
+        self.bvh
+            .find_best(
+                max_cost,
+                |node, _| squared_distance_to_node(node, p),
+                |face, _| {
+                    if !accept(face) {
+                        return None;
+                    }
+                    let c = self.closest_point_on_face(p, face);
+                    Some((c.squared_distance, c))
+                },
+            )
+            .map(|(_, (_, c))| c)
+    }
+
+    /// Unit pseudo-normal of a face feature.
+    #[inline]
+    #[must_use]
+    pub fn feature_normal(&self, face: u32, feature: Feature) -> Vector3 {
+        match feature {
+            Feature::Face => self.face_normals()[face as usize],
+            Feature::Edge(i) => self.edge_normals()[face as usize][i as usize],
+            Feature::Vertex(i) => {
+                self.vertex_normals()[self.faces()[face as usize][i as usize] as usize]
+            }
+        }
+    }
+
+    /// Whether `p` is inside by the generalized winding number (> 1/2).
+    #[must_use]
+    pub fn contains_by_winding(&self, p: &Point3) -> bool {
+        self.aabb().contains_local_point(p) && self.winding.winding_number(p) > 0.5
+    }
+
+    /// Generalized winding number at `p` (fast far-field approximation).
+    #[must_use]
+    pub fn winding_number(&self, p: &Point3) -> Real {
+        self.winding.winding_number(p)
+    }
+
+    /// Signed distance of `p` (negative inside), its closest point and the normal there.
+    ///
+    /// Beyond `max_distance` (use `inf` for no limit) the closest point is not searched for:
+    /// the distance is `±inf`, with the sign from the winding number in either mode.
+    #[must_use]
+    pub fn signed_distance(
+        &self,
+        p: &Point3,
+        mode: SignMode,
+        max_distance: Real,
+    ) -> SignedDistance {
+        self.signed_distance_hinted(p, mode, max_distance, None)
+    }
+
+    /// [`Mesh::signed_distance`], warm-started from a face near the answer when one is known
+    /// (see [`Mesh::closest_point_hinted`]).
+    #[must_use]
+    pub fn signed_distance_hinted(
+        &self,
+        p: &Point3,
+        mode: SignMode,
+        max_distance: Real,
+        hint: Option<u32>,
+    ) -> SignedDistance {
+        let closest = match hint {
+            Some(face) => self.closest_point_hinted(p, max_distance, face),
+            None => self.closest_point(p, max_distance),
+        };
+        let Some(closest) = closest else {
+            let inside = self.contains_by_winding(p);
+            return SignedDistance {
+                distance: if inside {
+                    Real::NEG_INFINITY
+                } else {
+                    Real::INFINITY
+                },
+                closest: None,
+                normal: Vector3::repeat(Real::NAN),
+            };
+        };
+        let normal = self.feature_normal(closest.face, closest.feature);
+        let inside = match mode {
+            SignMode::PseudoNormal => (p - closest.point).dot(&normal) < 0.0,
+            SignMode::Winding => self.winding.winding_number(p) > 0.5,
+        };
+        let unsigned = closest.squared_distance.sqrt();
+        SignedDistance {
+            distance: if inside { -unsigned } else { unsigned },
+            closest: Some(closest),
+            normal,
+        }
+    }
+}
