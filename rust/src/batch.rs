@@ -63,6 +63,7 @@ pub fn spatial_order(points: &[[Real; 3]]) -> Vec<u32> {
         .enumerate()
         .map(|(i, p)| {
             // Quantise to 21 bits per axis (clamped: the cast saturates) and interleave.
+            #[allow(clippy::cast_sign_loss)] // p >= lo, so the product is >= 0.
             let q = [0, 1, 2].map(|k| ((p[k] - lo[k]) * scale) as u64);
             (
                 spread_bits(q[0]) | (spread_bits(q[1]) << 1) | (spread_bits(q[2]) << 2),
@@ -162,15 +163,12 @@ impl Mesh {
         for row in rows {
             out.distance.push(row.distance);
             out.normal.push(row.normal.into());
-            match row.closest {
-                Some(c) => {
-                    out.closest.push(c.point.into());
-                    out.face.push(i64::from(c.face));
-                }
-                None => {
-                    out.closest.push(NAN3);
-                    out.face.push(-1);
-                }
+            if let Some(c) = row.closest {
+                out.closest.push(c.point.into());
+                out.face.push(i64::from(c.face));
+            } else {
+                out.closest.push(NAN3);
+                out.face.push(-1);
             }
         }
         Ok(out)
@@ -219,19 +217,16 @@ impl Mesh {
             distance: Vec::with_capacity(rows.len()),
         };
         for row in rows {
-            match row {
-                Some(c) => {
-                    out.point.push(c.point.into());
-                    out.normal.push(c.normal.into());
-                    out.face.push(i64::from(c.face));
-                    out.distance.push(c.distance);
-                }
-                None => {
-                    out.point.push(NAN3);
-                    out.normal.push(NAN3);
-                    out.face.push(-1);
-                    out.distance.push(Real::NAN);
-                }
+            if let Some(c) = row {
+                out.point.push(c.point.into());
+                out.normal.push(c.normal.into());
+                out.face.push(i64::from(c.face));
+                out.distance.push(c.distance);
+            } else {
+                out.point.push(NAN3);
+                out.normal.push(NAN3);
+                out.face.push(-1);
+                out.distance.push(Real::NAN);
             }
         }
         Ok(out)

@@ -31,6 +31,16 @@ pub enum GeomError {
         /// How many faces the input had.
         n_faces: usize,
     },
+    /// The mesh has more vertices or faces than 32-bit indices can address.
+    #[error(
+        "the mesh has {count} {what}, more than the 4,294,967,295 the engine can index; split it"
+    )]
+    TooLarge {
+        /// "vertices" or "faces".
+        what: &'static str,
+        /// How many there are.
+        count: usize,
+    },
     /// A query point (or another per-row input) is NaN or infinite.
     #[error(
         "{name}[{index}] is not finite (NaN or inf); every query value must be a finite number"

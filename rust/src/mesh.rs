@@ -73,7 +73,10 @@ impl Mesh {
             return Err(GeomError::NonFiniteVertex { index });
         }
         for (face, f) in faces.iter().enumerate() {
-            if let Some(&index) = f.iter().find(|&&i| i < 0 || i as usize >= vertices.len()) {
+            if let Some(&index) = f
+                .iter()
+                .find(|&&i| usize::try_from(i).map_or(true, |i| i >= vertices.len()))
+            {
                 return Err(GeomError::FaceIndexOutOfRange {
                     face,
                     index,
@@ -87,7 +90,7 @@ impl Mesh {
         let mut face_normals = Vec::with_capacity(faces.len());
         for (i, f) in faces.iter().enumerate() {
             // Indices were range-checked above, so they fit in usize and u32 indexing is safe.
-            let ids = f.map(|k| welded_index[k as usize]);
+            let ids = f.map(|k| welded_index[usize::try_from(k).unwrap_or_default()]);
             if let Some(normal) = triangle_normal(&welded, ids) {
                 kept_faces.push(ids);
                 source_faces.push(i as u32);

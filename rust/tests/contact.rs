@@ -1,4 +1,5 @@
 //! Contact projection and contact patches against brute force.
+#![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
 use _geom::math::{point, vector, Point3, Vector3};

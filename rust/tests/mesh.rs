@@ -1,4 +1,5 @@
 //! Mesh construction: validation errors, welding, degenerate triangles, topology flags.
+#![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
 use _geom::{GeomError, Mesh};

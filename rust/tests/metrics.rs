@@ -1,4 +1,5 @@
 //! Per-frame penetration, contact and torque kernels.
+#![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
 use _geom::math::{Point3, Pose, Vector3};

@@ -1,4 +1,5 @@
 //! Signed distance: against brute force, analytic shapes, and the winding-number sign.
+#![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
 use _geom::math::{point, Point3};

@@ -17,7 +17,8 @@ impl From<GeomError> for PyErr {
             GeomError::EmptyMesh
             | GeomError::NonFiniteVertex { .. }
             | GeomError::FaceIndexOutOfRange { .. }
-            | GeomError::AllTrianglesDegenerate { .. } => InvalidMeshError::new_err(message),
+            | GeomError::AllTrianglesDegenerate { .. }
+            | GeomError::TooLarge { .. } => InvalidMeshError::new_err(message),
             GeomError::LengthMismatch { .. } => ShapeError::new_err(message),
             GeomError::NonFiniteInput { .. }
             | GeomError::ZeroDirection { .. }

@@ -93,7 +93,7 @@ impl PyMesh {
         )
     }
 
-    /// For each input vertex, the welded vertex it became, (V_in,) int64.
+    /// For each input vertex, the welded vertex it became, `(V_in,)` int64.
     #[getter]
     fn welded_index<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
         vec_to_py(

@@ -24,7 +24,7 @@ struct Node {
     order0: Vector3,
     /// Sum over triangles of area * (centroid - center) (x) unit normal.
     order1: Matrix3,
-    /// `order2[k]`: sum over triangles of (integral of (x - center)(x - center)^T dA) * n_k.
+    /// `order2[k]`: sum over triangles of (integral of (x - center)(x - center)^T dA) times `n[k]`.
     order2: [Matrix3; 3],
     /// Leaf: `first..first + count` in `WindingTree::order`; inner: children `first`, `first+1`.
     first: u32,

@@ -1,4 +1,5 @@
 //! Shapes with known answers, shared by the integration tests.
+#![allow(clippy::pedantic)]
 #![allow(dead_code)]
 
 use _geom::Mesh;

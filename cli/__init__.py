@@ -1,0 +1,1 @@
+"""The ``cams`` command line: argument parsing, progress and tables; no algorithms."""

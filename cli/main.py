@@ -1,0 +1,44 @@
+"""The root ``cams`` application and the one place errors become exit codes."""
+
+import os
+import sys
+
+import typer
+from rich.console import Console
+
+from cams.errors import CamsError
+from cli import geometry
+
+#: Printed to stderr; stdout carries results only.
+err_console = Console(stderr=True)
+
+
+def make_app() -> typer.Typer:
+    app = typer.Typer(
+        name="cams",
+        help="CAMS: hand-object manipulation synthesis with a Rust geometry engine.",
+        no_args_is_help=True,
+        pretty_exceptions_enable=False,
+        add_completion=False,
+    )
+    app.add_typer(geometry.app, name="geometry", rich_help_panel="Engine")
+    return app
+
+
+app = make_app()
+
+
+def main() -> None:
+    """Entry point of the ``cams`` console script."""
+    try:
+        app(standalone_mode=True)
+    except (CamsError, FileNotFoundError) as err:
+        if os.environ.get("CAMS_DEBUG"):
+            raise
+        err_console.print(f"[bold red]Error:[/] {err}", highlight=False)
+        err_console.print("Set CAMS_DEBUG=1 to see the traceback.", style="dim")
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
