@@ -1,6 +1,7 @@
 """Input checks shared by every public entry point: one helper, one error type per problem."""
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -10,11 +11,16 @@ from cams.errors import DTypeError, InvalidInputError, ShapeError
 __all__ = ["as_float_array", "as_index_array", "check_shape"]
 
 
-def check_shape(array: np.ndarray, expected: Sequence[int | str], name: str) -> None:
+class _Shaped(Protocol):
+    @property
+    def shape(self) -> Sequence[int]: ...
+
+
+def check_shape(array: _Shaped, expected: Sequence[int | str], name: str) -> None:
     """Raise :class:`ShapeError` unless ``array.shape`` matches ``expected``.
 
     Args:
-        array: the array to check.
+        array: the array (numpy, torch, anything with a ``shape``) to check.
         expected: one entry per dimension: an int must match exactly, a str (a symbolic
             name such as ``"N"``) matches any size; the same name must match the same size.
         name: the argument's name, for the message.

@@ -2,6 +2,7 @@
 
 import json
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -41,29 +42,51 @@ def _sample_points(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarr
     return np.concatenate([uniform, near])
 
 
-def _inspect(name: str, mesh: Mesh, points: np.ndarray) -> dict[str, object]:
-    row: dict[str, object] = {
-        "mesh": name,
-        "vertices": len(mesh.vertices),
-        "faces": len(mesh.faces),
-        "closed": mesh.is_closed,
-        "oriented": mesh.is_oriented,
-        "volume_cm3": mesh.volume * 1e6,
-        "points": len(points),
-    }
+@dataclass(frozen=True)
+class MeshReport:
+    """Signed-distance statistics of one mesh on a set of query points."""
+
+    mesh: str
+    vertices: int
+    faces: int
+    closed: bool
+    oriented: bool
+    volume_cm3: float
+    points: int
+    pseudonormal_inside_share: float
+    winding_inside_share: float
+    sign_agreement: float
+    min_distance_mm: float
+    median_abs_distance_mm: float
+    max_distance_mm: float
+    pseudonormal_points_per_s: float
+    winding_points_per_s: float
+
+
+def _inspect(name: str, mesh: Mesh, points: np.ndarray) -> MeshReport:
+    distance, rate = {}, {}
     for sign in ("pseudonormal", "winding"):
         start = time.perf_counter()
-        sd = mesh.signed_distance(points, sign=sign).distance
-        elapsed = time.perf_counter() - start
-        row[f"{sign}_inside_share"] = float(np.mean(sd < 0))
-        row[f"{sign}_points_per_s"] = len(points) / elapsed
-        row[f"_{sign}"] = sd
-    pseudo, winding = row.pop("_pseudonormal"), row.pop("_winding")
-    row["sign_agreement"] = float(np.mean((pseudo < 0) == (winding < 0)))
-    row["min_distance_mm"] = float(pseudo.min() * 1e3)
-    row["median_abs_distance_mm"] = float(np.median(np.abs(pseudo)) * 1e3)
-    row["max_distance_mm"] = float(pseudo.max() * 1e3)
-    return row
+        distance[sign] = mesh.signed_distance(points, sign=sign).distance
+        rate[sign] = len(points) / (time.perf_counter() - start)
+    pseudo, winding = distance["pseudonormal"], distance["winding"]
+    return MeshReport(
+        mesh=name,
+        vertices=len(mesh.vertices),
+        faces=len(mesh.faces),
+        closed=mesh.is_closed,
+        oriented=mesh.is_oriented,
+        volume_cm3=mesh.volume * 1e6,
+        points=len(points),
+        pseudonormal_inside_share=float(np.mean(pseudo < 0)),
+        winding_inside_share=float(np.mean(winding < 0)),
+        sign_agreement=float(np.mean((pseudo < 0) == (winding < 0))),
+        min_distance_mm=float(pseudo.min() * 1e3),
+        median_abs_distance_mm=float(np.median(np.abs(pseudo)) * 1e3),
+        max_distance_mm=float(pseudo.max() * 1e3),
+        pseudonormal_points_per_s=rate["pseudonormal"],
+        winding_points_per_s=rate["winding"],
+    )
 
 
 @app.command()
@@ -99,7 +122,8 @@ def inspect(
             rows.append(_inspect(name, mesh, _sample_points(mesh, points, rng)))
             progress.advance(task)
     if as_json:
-        out.print_json(json.dumps({"threads": num_threads(), "seed": seed, "meshes": rows}))
+        report = {"threads": num_threads(), "seed": seed, "meshes": [asdict(r) for r in rows]}
+        out.print_json(json.dumps(report))
         return
     table = Table(
         title=f"Signed distance (negative inside), {points:,} points per mesh, "
@@ -110,14 +134,14 @@ def inspect(
         table.add_column(column, justify="right")
     for r in rows:
         table.add_row(
-            Path(str(r["mesh"])).stem,
-            f"{r['faces']:,}",
-            "yes" if r["closed"] else "no",
-            f"{100 * r['pseudonormal_inside_share']:.1f}",
-            f"{100 * r['sign_agreement']:.1f}",
-            f"{r['min_distance_mm']:.1f}",
-            f"{r['pseudonormal_points_per_s'] / 1e3:,.0f}",
-            f"{r['winding_points_per_s'] / 1e3:,.0f}",
+            Path(r.mesh).stem,
+            f"{r.faces:,}",
+            "yes" if r.closed else "no",
+            f"{100 * r.pseudonormal_inside_share:.1f}",
+            f"{100 * r.sign_agreement:.1f}",
+            f"{r.min_distance_mm:.1f}",
+            f"{r.pseudonormal_points_per_s / 1e3:,.0f}",
+            f"{r.winding_points_per_s / 1e3:,.0f}",
         )
     out.print(table)
     out.print(

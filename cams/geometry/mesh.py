@@ -97,7 +97,7 @@ class Mesh:
         if not os.path.isfile(path):
             raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
         try:
-            loaded = trimesh.load(path, force="mesh", process=False)
+            loaded = trimesh.load(os.fspath(path), force="mesh", process=False)
         except Exception as err:  # trimesh raises many types for unreadable files
             raise InvalidMeshError(f"cannot read a triangle mesh from {path!r}: {err}") from None
         if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:

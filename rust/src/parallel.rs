@@ -84,29 +84,31 @@ pub fn map_indices<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> V
     }
 }
 
-/// Maps `f` over `0..n` visiting the indices in `order`, in fixed chunks of `chunk` indices:
-/// `f(i, state)` sees a fresh `S::default()` at each chunk start, and the results come back in
-/// index order. Chunks do not depend on the thread count, so neither do the results.
-pub fn map_in_order<T: Send, S: Default>(
+/// Runs `f` over the indices in `order` on the pool, then hands each `(index, result)` to
+/// `sink` on the calling thread, in `order`.
+///
+/// Visiting spatially sorted queries in order keeps the BVH nodes they touch in cache.
+pub fn for_each_in_order<T: Send>(
     order: &[u32],
-    chunk: usize,
-    f: impl Fn(usize, &mut S) -> T + Sync + Send,
-) -> Vec<(u32, T)> {
-    let run_chunk = |ids: &[u32]| {
-        let mut state = S::default();
-        ids.iter()
-            .map(|&i| (i, f(i as usize, &mut state)))
-            .collect::<Vec<_>>()
-    };
+    f: impl Fn(usize) -> T + Sync + Send,
+    mut sink: impl FnMut(usize, T),
+) {
     let pool = if order.len() >= MIN_PARALLEL_BATCH {
         current_pool()
     } else {
         None
     };
-    match pool {
-        Some(pool) if pool.current_num_threads() > 1 => {
-            pool.install(|| order.par_chunks(chunk).flat_map_iter(run_chunk).collect())
-        }
-        _ => order.chunks(chunk).flat_map(run_chunk).collect(),
+    let results: Vec<T> = match pool {
+        Some(pool) if pool.current_num_threads() > 1 => pool.install(|| {
+            order
+                .par_iter()
+                .with_min_len(64)
+                .map(|&i| f(i as usize))
+                .collect()
+        }),
+        _ => order.iter().map(|&i| f(i as usize)).collect(),
+    };
+    for (&i, value) in order.iter().zip(results) {
+        sink(i as usize, value);
     }
 }

@@ -56,31 +56,6 @@ impl Mesh {
         self.closest_point_where(p, max_distance, |_| true)
     }
 
-    /// [`Mesh::closest_point`], warm-started from a face near the answer (`hint`, for example
-    /// the answer for the previous point of a spatially sorted batch).
-    ///
-    /// The distance to the hinted face bounds the search, which then prunes most of the tree.
-    /// The result is the same as without the hint, up to the choice among equidistant faces.
-    #[must_use]
-    pub fn closest_point_hinted(
-        &self,
-        p: &Point3,
-        max_distance: Real,
-        hint: u32,
-    ) -> Option<ClosestPoint> {
-        let candidate = self.closest_point_on_face(p, hint);
-        if candidate.squared_distance.sqrt() > max_distance {
-            return self.closest_point(p, max_distance);
-        }
-        // Slightly above the candidate's distance, so that the search can return the
-        // candidate itself; it returns a strictly better face or the candidate again.
-        let bound = candidate.squared_distance * (1.0 + 1e-9) + Real::MIN_POSITIVE;
-        Some(
-            self.closest_point_where(p, bound.sqrt(), |_| true)
-                .unwrap_or(candidate),
-        )
-    }
-
     /// The closest point of face `face` to `p`.
     #[inline]
     fn closest_point_on_face(&self, p: &Point3, face: u32) -> ClosestPoint {
@@ -157,24 +132,7 @@ impl Mesh {
         mode: SignMode,
         max_distance: Real,
     ) -> SignedDistance {
-        self.signed_distance_hinted(p, mode, max_distance, None)
-    }
-
-    /// [`Mesh::signed_distance`], warm-started from a face near the answer when one is known
-    /// (see [`Mesh::closest_point_hinted`]).
-    #[must_use]
-    pub fn signed_distance_hinted(
-        &self,
-        p: &Point3,
-        mode: SignMode,
-        max_distance: Real,
-        hint: Option<u32>,
-    ) -> SignedDistance {
-        let closest = match hint {
-            Some(face) => self.closest_point_hinted(p, max_distance, face),
-            None => self.closest_point(p, max_distance),
-        };
-        let Some(closest) = closest else {
+        let Some(closest) = self.closest_point(p, max_distance) else {
             let inside = self.contains_by_winding(p);
             return SignedDistance {
                 distance: if inside {

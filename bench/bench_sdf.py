@@ -1,4 +1,9 @@
-"""Peer signed-distance libraries, timed on the same meshes and queries as CAMS.
+"""Signed distance: the CAMS engine and its peer libraries, timed in one run.
+
+The CAMS engine is registered first (``cams_pseudonormal``, ``cams_winding``); every other
+entry is a peer. The report ends with CAMS's speed ratio to each peer, class against class
+(pseudo-normal vs pseudo-normal, winding vs winding; unsigned and ray-cast peers are
+compared with CAMS's default pseudo-normal mode, which also gives the sign).
 
 Every peer is ``fn(V, F, P, threads=ALL_THREADS, repeats=3) -> (distance, seconds)``:
 ``V`` float64 ``(n, 3)``, ``F`` int64 ``(m, 3)``, ``P`` float64 ``(k, 3)``; ``distance``
@@ -21,7 +26,7 @@ environment variable, which libigl reads once per process: the first libigl call
 a process fixes it, and asking for another count later raises ``RuntimeError``
 (``__main__`` therefore runs every thread count in a fresh worker process).
 
-Run ``python bench/peers.py`` for the points/s table (with the CPU time / wall time
+Run ``python bench/bench_sdf.py`` for the points/s table (with the CPU time / wall time
 of each timed call: the cores it kept busy), the distance error against libigl's
 exact float64 distance, and the sign-agreement check.
 """
@@ -42,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-try:  # run as a script (python bench/peers.py) or imported as bench.peers
+try:  # run as a script (python bench/bench_sdf.py) or imported as bench.peers
     from . import meshes
 except ImportError:
     import meshes  # type: ignore[no-redef]
@@ -112,6 +117,38 @@ def strided_subset(n: int, k: int) -> np.ndarray:
 
 def _f32(a: np.ndarray, order: str = "C") -> np.ndarray:
     return np.asarray(a, dtype=np.float32, order=order)  # type: ignore[call-overload]
+
+
+# --------------------------------------------------------------------------- cams
+_CAMS_THREADS = "cams.geometry.set_num_threads (its rayon pool)"
+
+
+def _cams(
+    sign: str, V: np.ndarray, F: np.ndarray, P: np.ndarray, threads: int, repeats: int
+) -> tuple[np.ndarray, float]:
+    from cams.geometry import Mesh, set_num_threads
+
+    set_num_threads(threads)
+    mesh = Mesh(V, F)  # built once, outside the timed region (BVH, normals, winding tree)
+    mesh.signed_distance(P[:1000], sign=sign)
+    sd, seconds = _best_of(lambda: mesh.signed_distance(P, sign=sign), repeats)
+    return sd.distance, seconds
+
+
+@_register("cams_pseudonormal", "pseudonormal", "cams", _CAMS_THREADS)
+def cams_pseudonormal(
+    V: np.ndarray, F: np.ndarray, P: np.ndarray, threads: int = ALL_THREADS, repeats: int = 3
+) -> tuple[np.ndarray, float]:
+    """CAMS engine, ``sign="pseudonormal"`` (float64)."""
+    return _cams("pseudonormal", V, F, P, threads, repeats)
+
+
+@_register("cams_winding", "winding", "cams", _CAMS_THREADS)
+def cams_winding(
+    V: np.ndarray, F: np.ndarray, P: np.ndarray, threads: int = ALL_THREADS, repeats: int = 3
+) -> tuple[np.ndarray, float]:
+    """CAMS engine, ``sign="winding"`` (fast winding number, float64)."""
+    return _cams("winding", V, F, P, threads, repeats)
 
 
 # --------------------------------------------------------------------------- warp
@@ -593,6 +630,19 @@ def _print_report(
     for name in names:
         errs = [errors.get((m, name), float("nan")) for m in mesh_names]
         print(f"{name:18}" + "".join(f"{e:>14.2e}" for e in errs))
+
+    print("\nCAMS speed ratio to each peer (CAMS points/s / peer points/s), same class:")
+    print(f"{'peer':18}{'class':14}" + "".join(f"{f'{m} {t}T':>18}" for m, t in cols))
+    for name in names:
+        if name.startswith("cams_"):
+            continue
+        ours = "cams_winding" if SIGN_CLASS[name] == "winding" else "cams_pseudonormal"
+        cells = []
+        for mesh, threads in cols:
+            a, b = timing.get((mesh, ours, threads)), timing.get((mesh, name, threads))
+            ratio = (a["points"] / a["seconds"]) / (b["points"] / b["seconds"]) if a and b else None
+            cells.append(f"{f'{ratio:.2f}x' if ratio else '-':>18}")
+        print(f"{name:18}{SIGN_CLASS[name]:14}" + "".join(cells))
 
     last = thread_counts[-1]
     for r in records:
