@@ -10,6 +10,7 @@ __all__ = [
     "DTypeError",
     "InvalidInputError",
     "InvalidMeshError",
+    "ModelFileError",
     "ShapeError",
 ]
 
@@ -24,6 +25,10 @@ class InvalidInputError(CamsError, ValueError):
 
 class InvalidMeshError(InvalidInputError):
     """A triangle mesh is empty, has non-finite vertices or out-of-range face indices."""
+
+
+class ModelFileError(CamsError, ValueError):
+    """A model or data file is unreadable, corrupted, incomplete or not what it claims to be."""
 
 
 class ShapeError(InvalidInputError):

@@ -1,0 +1,150 @@
+"""Anatomical joint frames, joint limits, and a bounded pose parameterisation.
+
+Each finger joint gets a frame from the rest skeleton: x (twist) along the bone toward the
+tip, y (spread) the palmar direction orthogonalised against it, z (bend) = x cross y, so that a
+positive bend is flexion for every joint of either hand. A pose is written as (twist, spread,
+bend) angles per joint in those frames; :class:`BoundedHandPose` maps unbounded parameters
+into the anatomical limits with a sigmoid and then to MANO axis-angles, differentiably, for
+the optimisers.
+
+For the left hand (a mirror image) twist and spread change sign before composing, so the same
+limits mean the same motion on both hands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from cams.hand.kinematics import axis_angle_to_matrix
+from cams.hand.model import FINGER_JOINTS, HandModel
+
+__all__ = [
+    "JOINT_LIMITS_DEG",
+    "BoundedHandPose",
+    "anatomical_frames",
+    "angles_to_axis_angle",
+    "matrix_to_axis_angle",
+]
+
+#: (twist, spread, bend) limits in degrees of the 15 finger joints, MANO order 1..15 (KailinLi's
+#: mano_pybullet HandModel22, in manotorch-style anatomical axes; twist fixed for fingers).
+_MCP = ((0.0, 0.0), (-10.0, 10.0), (0.0, 90.0))
+_PIP = ((0.0, 0.0), (0.0, 0.0), (0.0, 100.0))
+_DIP = ((0.0, 0.0), (0.0, 0.0), (0.0, 80.0))
+_THUMB = (
+    ((0.0, 45.0), (-15.0, 45.0), (-45.0, 45.0)),  # CMC
+    ((0.0, 0.0), (-10.0, 10.0), (0.0, 90.0)),  # MCP
+    ((0.0, 0.0), (0.0, 0.0), (0.0, 80.0)),  # IP
+)
+JOINT_LIMITS_DEG: tuple[tuple[tuple[float, float], ...], ...] = (
+    *(_MCP, _PIP, _DIP) * 4,  # index, middle, little, ring (MANO order)
+    *_THUMB,
+)
+
+#: Palmar direction hints in MANO's right-hand frame: fingers flex toward -y; the thumb's
+#: frame follows manotorch's (1, 1, 1) dorsal hint.
+_FINGER_PALMAR = (0.0, -1.0, 0.0)
+_THUMB_PALMAR = tuple(-1.0 / math.sqrt(3.0) for _ in range(3))
+
+
+def anatomical_frames(model: HandModel) -> torch.Tensor:
+    """(15, 3, 3) rest frames of joints 1..15 (columns: twist, spread, bend axes), model frame."""
+    out = model(torch.zeros(1, model.pose_dim, dtype=model.v_template.dtype))
+    joints, tips = out.joints16[0], out.vertices[0, model.tip_vertex_ids]
+    mirror = torch.tensor([-1.0, 1.0, 1.0], dtype=joints.dtype) if model.side == "left" else 1.0
+    frames = torch.zeros(15, 3, 3, dtype=joints.dtype)
+    tip_of = {"thumb": 0, "index": 1, "middle": 2, "ring": 3, "little": 4}
+    for finger, chain in FINGER_JOINTS.items():
+        hint = torch.tensor(
+            _THUMB_PALMAR if finger == "thumb" else _FINGER_PALMAR, dtype=joints.dtype
+        )
+        hint = hint * mirror
+        ends = [*chain[1:], None]
+        for joint, child in zip(chain, ends, strict=True):
+            end = tips[tip_of[finger]] if child is None else joints[child]
+            twist = end - joints[joint]
+            twist = twist / twist.norm()
+            spread = hint - (hint @ twist) * twist
+            spread = spread / spread.norm()
+            frames[joint - 1] = torch.stack(
+                [twist, spread, torch.linalg.cross(twist, spread)], dim=1
+            )
+    return frames
+
+
+def _axis_rotation(angle: torch.Tensor, axis: int) -> torch.Tensor:
+    vector = torch.zeros(*angle.shape, 3, dtype=angle.dtype, device=angle.device)
+    vector[..., axis] = angle
+    return axis_angle_to_matrix(vector)
+
+
+def angles_to_axis_angle(angles: torch.Tensor, frames: torch.Tensor, side: str) -> torch.Tensor:
+    """(B, 15, 3) (twist, spread, bend) radians -> (B, 45) MANO finger axis-angle."""
+    if side == "left":
+        angles = angles * torch.tensor([-1.0, -1.0, 1.0], dtype=angles.dtype, device=angles.device)
+    local = (
+        _axis_rotation(angles[..., 0], 0)
+        @ _axis_rotation(angles[..., 1], 1)
+        @ _axis_rotation(angles[..., 2], 2)
+    )
+    rotation = frames @ local @ frames.transpose(-1, -2)
+    return matrix_to_axis_angle(rotation).reshape(angles.shape[0], 45)
+
+
+def matrix_to_axis_angle(rotation: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations -> (..., 3) axis-angle, through a unit quaternion (angle <= pi)."""
+    m = rotation
+    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    # Row k is 4 q_k (w, x, y, z); take the row whose q_k is largest (Shepperd), for stability.
+    rows = torch.stack(
+        [
+            torch.stack([1 + m00 + m11 + m22, m21 - m12, m02 - m20, m10 - m01], dim=-1),
+            torch.stack([m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20], dim=-1),
+            torch.stack([m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21], dim=-1),
+            torch.stack([m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22], dim=-1),
+        ],
+        dim=-2,
+    )
+    best = torch.diagonal(rows, dim1=-2, dim2=-1).argmax(dim=-1)
+    row = rows.gather(-2, best[..., None, None].expand(*best.shape, 1, 4))[..., 0, :]
+    quat = row / row.norm(dim=-1, keepdim=True)
+    quat = torch.where(quat[..., :1] < 0, -quat, quat)  # w >= 0: angle in [0, pi]
+    w, v = quat[..., 0], quat[..., 1:]
+    sin_half = v.norm(dim=-1)
+    angle = 2.0 * torch.atan2(sin_half, w)
+    small = sin_half < 1e-8
+    # angle / sin(angle / 2) -> 2 / w as the angle -> 0.
+    scale = torch.where(small, 2.0 / w.clamp_min(1e-12), angle / torch.where(small, 1.0, sin_half))
+    return v * scale[..., None]
+
+
+class BoundedHandPose(nn.Module):
+    """Unbounded parameters (B, 15, 3) -> finger axis-angles (B, 45) within the joint limits.
+
+    ``angles = lower + (upper - lower) * sigmoid(raw)`` per (twist, spread, bend), then composed
+    in the model's anatomical frames. Joints with a zero-width range stay at their bound.
+    """
+
+    lower: torch.Tensor
+    upper: torch.Tensor
+    frames: torch.Tensor
+
+    def __init__(self, model: HandModel) -> None:
+        super().__init__()
+        self.side = model.side
+        limits = torch.tensor(JOINT_LIMITS_DEG, dtype=model.v_template.dtype).deg2rad()
+        self.register_buffer("lower", limits[..., 0])
+        self.register_buffer("upper", limits[..., 1])
+        self.register_buffer("frames", anatomical_frames(model))
+
+    def angles(self, raw: torch.Tensor) -> torch.Tensor:
+        """(B, 15, 3) anatomical angles (radians) of the unbounded parameters."""
+        return self.lower + (self.upper - self.lower) * torch.sigmoid(raw)
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return angles_to_axis_angle(self.angles(raw), self.frames, self.side)

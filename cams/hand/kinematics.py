@@ -1,0 +1,82 @@
+"""Pure tensor kernels of a skinned hand: rotations, blend shapes, forward kinematics, LBS.
+
+Stateless functions on batched tensors (SMPL-style linear blend skinning, as in MANO), so the
+same code drives MANO and the built-in hand. Nothing here knows a vertex count.
+
+Convention: axis-angle vectors in radians, in the rest frame's axes (MANO's joints have no local
+orientation at rest); positions in metres.
+"""
+
+import torch
+
+__all__ = [
+    "axis_angle_to_matrix",
+    "blend_shapes",
+    "linear_blend_skinning",
+    "rigid_transforms",
+]
+
+
+def axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
+    """Rodrigues' formula: (..., 3) axis-angle -> (..., 3, 3) rotation matrices.
+
+    Differentiable everywhere, including at zero (the series terms keep the gradient finite).
+    """
+    angle2 = (axis_angle * axis_angle).sum(dim=-1, keepdim=True)
+    small = angle2 < 1e-12
+    safe2 = torch.where(small, torch.ones_like(angle2), angle2)
+    angle = safe2.sqrt()
+    # sin(t)/t and (1 - cos t)/t^2, with their Taylor series near t = 0.
+    a = torch.where(small, 1.0 - angle2 / 6.0, torch.sin(angle) / angle)
+    b = torch.where(small, 0.5 - angle2 / 24.0, (1.0 - torch.cos(angle)) / safe2)
+    x, y, z = axis_angle.unbind(dim=-1)
+    zero = torch.zeros_like(x)
+    k = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1)
+    k = k.reshape(*axis_angle.shape[:-1], 3, 3)
+    eye = torch.eye(3, dtype=axis_angle.dtype, device=axis_angle.device)
+    return eye + a[..., None] * k + b[..., None] * (k @ k)
+
+
+def blend_shapes(coefficients: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
+    """(B, K) coefficients times (V, 3, K) directions -> (B, V, 3) offsets."""
+    return torch.einsum("bk,vdk->bvd", coefficients, directions)
+
+
+def rigid_transforms(
+    rotations: torch.Tensor, joints: torch.Tensor, parents: list[int]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Forward kinematics of a joint tree.
+
+    Args:
+        rotations: (B, J, 3, 3) local rotation of each joint.
+        joints: (B, J, 3) rest positions of the joints.
+        parents: parent of each joint, -1 for the root; a parent precedes its children.
+
+    Returns:
+        posed joints (B, J, 3) and the skinning transforms (B, J, 4, 4) that map a rest
+        position to its posed position for a vertex bound rigidly to each joint.
+    """
+    batch, count = joints.shape[:2]
+    relative = joints.clone()
+    relative[:, 1:] = joints[:, 1:] - joints[:, [p for p in parents[1:]]]
+    local = torch.zeros(batch, count, 4, 4, dtype=joints.dtype, device=joints.device)
+    local[..., :3, :3] = rotations
+    local[..., :3, 3] = relative
+    local[..., 3, 3] = 1.0
+    world = [local[:, 0]]
+    for j in range(1, count):
+        world.append(world[parents[j]] @ local[:, j])
+    chain = torch.stack(world, dim=1)
+    posed_joints = chain[..., :3, 3]
+    # Remove the rest position so the transform applies to rest-pose vertices.
+    skinning = chain.clone()
+    skinning[..., :3, 3] = posed_joints - (chain[..., :3, :3] @ joints[..., None])[..., 0]
+    return posed_joints, skinning
+
+
+def linear_blend_skinning(
+    vertices: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor
+) -> torch.Tensor:
+    """(B, V, 3) rest vertices, (V, J) weights, (B, J, 4, 4) transforms -> (B, V, 3)."""
+    blended = torch.einsum("vj,bjrc->bvrc", weights, transforms)
+    return (blended[..., :3, :3] @ vertices[..., None])[..., 0] + blended[..., :3, 3]

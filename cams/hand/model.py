@@ -1,0 +1,253 @@
+"""``HandModel``: one torch module for every skinned hand (MANO, the built-in hand).
+
+Shape:
+    pose: (B, 48) axis-angle, radians: 3 global (about joint 0) + 15 x 3 finger joints in
+        MANO's joint order; (B, 3 + n) PCA coefficients instead when ``use_pca``.
+    wrist: (B, 3) world position of joint 0, metres (CAMS's convention, not MANO's ``transl``).
+    shape: (B, S) shape coefficients (MANO's betas), or None for the mean shape.
+    output: vertices (B, V, 3), joints (B, 21, 3) in :data:`JOINT_NAMES_21` order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from cams.checks import check_shape
+from cams.errors import InvalidInputError
+from cams.hand.kinematics import (
+    axis_angle_to_matrix,
+    blend_shapes,
+    linear_blend_skinning,
+    rigid_transforms,
+)
+from cams.hand.model_file import HandArrays
+
+__all__ = [
+    "FINGERS",
+    "JOINT_NAMES_16",
+    "JOINT_NAMES_21",
+    "HandModel",
+    "HandOutput",
+]
+
+#: MANO's 16 joints, in MANO's order (little before ring).
+JOINT_NAMES_16 = (
+    "wrist",
+    "index1", "index2", "index3",
+    "middle1", "middle2", "middle3",
+    "little1", "little2", "little3",
+    "ring1", "ring2", "ring3",
+    "thumb1", "thumb2", "thumb3",
+)  # fmt: skip
+
+#: Fingers in CAMS's order; per-vertex finger labels are 0 (palm) and 1 + this index.
+FINGERS = ("thumb", "index", "middle", "ring", "little")
+
+#: 21 joints: the wrist, then per finger (thumb, index, middle, ring, little) its three joints
+#: and its tip (manopth / manotorch's order).
+JOINT_NAMES_21 = (
+    "wrist",
+    *(f"{finger}{k}" if k else f"{finger}_tip" for finger in FINGERS for k in (1, 2, 3, 0)),
+)
+
+#: Where each of the 21 joints comes from: 0..15 the 16 joints, 16..20 the 5 tips.
+_ORDER_21 = (0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20)
+
+#: The three joints of each finger (MANO indices), in FINGERS order.
+FINGER_JOINTS = {
+    "thumb": (13, 14, 15),
+    "index": (1, 2, 3),
+    "middle": (4, 5, 6),
+    "ring": (10, 11, 12),
+    "little": (7, 8, 9),
+}
+
+
+@dataclass(frozen=True)
+class HandOutput:
+    """A posed hand.
+
+    Attributes:
+        vertices: (B, V, 3) world positions, metres.
+        joints: (B, 21, 3) world positions in :data:`JOINT_NAMES_21` order.
+        joints16: (B, 16, 3) the skeleton's joints in MANO order.
+        transforms: (B, 16, 4, 4) world pose of each joint's frame.
+    """
+
+    vertices: torch.Tensor
+    joints: torch.Tensor
+    joints16: torch.Tensor
+    transforms: torch.Tensor
+
+
+class HandModel(nn.Module):
+    """A skinned hand: shape blend shapes, pose blend shapes, linear blend skinning.
+
+    Args:
+        arrays: the model's arrays (:func:`cams.hand.load_mano`, :func:`cams.hand.builtin_hand`).
+        flat_hand_mean: if True (the default), pose 0 is the flat hand; if False, pose 0 is
+            the model's mean finger pose (``hands_mean`` is added to the finger pose).
+        use_pca: take the finger pose as ``num_pca_comps`` PCA coefficients.
+        num_pca_comps: number of PCA components (1..45) when ``use_pca``.
+        dtype: float dtype of the buffers and outputs.
+    """
+
+    v_template: torch.Tensor
+    shapedirs: torch.Tensor
+    posedirs: torch.Tensor
+    J_regressor: torch.Tensor
+    weights: torch.Tensor
+    hands_components: torch.Tensor
+    hands_mean: torch.Tensor
+    faces: torch.Tensor
+    tip_vertex_ids: torch.Tensor
+    vertex_segment: torch.Tensor
+    vertex_finger: torch.Tensor
+
+    def __init__(
+        self,
+        arrays: HandArrays,
+        flat_hand_mean: bool = True,
+        use_pca: bool = False,
+        num_pca_comps: int = 45,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__()
+        if use_pca and not 1 <= num_pca_comps <= 45:
+            raise InvalidInputError(f"num_pca_comps must be 1..45, got {num_pca_comps}")
+        self.name = arrays.name
+        self.side = arrays.side
+        self.flat_hand_mean = flat_hand_mean
+        self.use_pca = use_pca
+        self.num_pca_comps = num_pca_comps if use_pca else 45
+        self.parents = [int(p) for p in arrays.parents]
+
+        def buffer(name: str, value: np.ndarray, kind: torch.dtype = dtype) -> None:
+            self.register_buffer(name, torch.as_tensor(np.ascontiguousarray(value), dtype=kind))
+
+        buffer("v_template", arrays.v_template)
+        buffer("shapedirs", arrays.shapedirs)
+        # (V, 3, 135) -> (135, V * 3), as the 135 pose features multiply it.
+        buffer("posedirs", arrays.posedirs.reshape(-1, arrays.posedirs.shape[-1]).T)
+        buffer("J_regressor", arrays.J_regressor)
+        buffer("weights", arrays.weights)
+        buffer("hands_components", arrays.hands_components[: self.num_pca_comps])
+        mean = np.zeros(45) if flat_hand_mean else arrays.hands_mean
+        buffer("hands_mean", mean)
+        buffer("faces", arrays.faces, torch.long)
+        buffer("tip_vertex_ids", arrays.tip_vertex_ids, torch.long)
+        segment = arrays.weights.argmax(axis=1)
+        buffer("vertex_segment", segment, torch.long)
+        finger = arrays.vertex_finger
+        if finger is None:  # the finger holding most of each vertex's weight
+            per_finger = np.stack(
+                [arrays.weights[:, _finger_of_joint() == k].sum(axis=1) for k in range(6)], axis=1
+            )
+            finger = per_finger.argmax(axis=1)
+        buffer("vertex_finger", finger, torch.long)
+
+    # -- properties ----------------------------------------------------------------------
+    @property
+    def num_vertices(self) -> int:
+        return int(self.v_template.shape[0])
+
+    @property
+    def num_betas(self) -> int:
+        return int(self.shapedirs.shape[-1])
+
+    @property
+    def pose_dim(self) -> int:
+        """Length of the pose vector: 48, or 3 + num_pca_comps with PCA."""
+        return 3 + self.num_pca_comps
+
+    def tip_segment_vertices(self, finger: str) -> torch.Tensor:
+        """Vertex ids of a finger's distal segment (the fingertip's skin)."""
+        if finger not in FINGER_JOINTS:
+            raise InvalidInputError(f"finger must be one of {FINGERS}, got {finger!r}")
+        return torch.nonzero(self.vertex_segment == FINGER_JOINTS[finger][2]).flatten()
+
+    # -- forward -------------------------------------------------------------------------
+    def finger_pose(self, pose: torch.Tensor) -> torch.Tensor:
+        """(B, 48) full axis-angle pose from the model's pose input (PCA expanded, mean added)."""
+        fingers = pose[:, 3:]
+        if self.use_pca:
+            fingers = fingers @ self.hands_components
+        return torch.cat([pose[:, :3], fingers + self.hands_mean], dim=1)
+
+    def forward(
+        self,
+        pose: torch.Tensor,
+        wrist: torch.Tensor | None = None,
+        shape: torch.Tensor | None = None,
+    ) -> HandOutput:
+        """Pose the hand.
+
+        Args:
+            pose: (B, 48) axis-angle (or (B, 3 + num_pca_comps) with PCA). Inputs are cast to
+                the model's dtype and must be on its device.
+            wrist: (B, 3) world position of joint 0; the rest position of joint 0 if None.
+            shape: (B, num_betas) shape coefficients; the mean shape if None.
+        """
+        batch = self._check(pose, wrist, shape)
+        dtype = self.v_template.dtype
+        pose = pose.to(dtype)
+        wrist = wrist.to(dtype) if wrist is not None else None
+        shape = shape.to(dtype) if shape is not None else None
+        full = self.finger_pose(pose)
+        rotations = axis_angle_to_matrix(full.reshape(batch, -1, 3))
+        betas = shape if shape is not None else pose.new_zeros(batch, self.num_betas)
+        shaped = self.v_template + blend_shapes(betas, self.shapedirs)
+        rest_joints = torch.einsum("jv,bvd->bjd", self.J_regressor, shaped)
+        eye = torch.eye(3, dtype=pose.dtype, device=pose.device)
+        features = (rotations[:, 1:] - eye).reshape(batch, -1)
+        posed = shaped + (features @ self.posedirs).reshape(batch, -1, 3)
+        joints16, transforms = rigid_transforms(rotations, rest_joints, self.parents)
+        vertices = linear_blend_skinning(posed, self.weights, transforms)
+        if wrist is not None:
+            # Joint 0 stays where the rest shape puts it under any rotation; move it.
+            offset = (wrist - joints16[:, 0])[:, None]
+            vertices, joints16 = vertices + offset, joints16 + offset
+            transforms = transforms.clone()
+            transforms[..., :3, 3] += offset
+        world = transforms.clone()
+        world[..., :3, 3] = joints16
+        tips = vertices[:, self.tip_vertex_ids]
+        joints = torch.cat([joints16, tips], dim=1)[:, list(_ORDER_21)]
+        return HandOutput(vertices=vertices, joints=joints, joints16=joints16, transforms=world)
+
+    def _check(
+        self, pose: torch.Tensor, wrist: torch.Tensor | None, shape: torch.Tensor | None
+    ) -> int:
+        for name, value in (("pose", pose), ("wrist", wrist), ("shape", shape)):
+            if value is not None and not isinstance(value, torch.Tensor):
+                raise InvalidInputError(
+                    f"{name} must be a torch.Tensor, got {type(value).__name__}"
+                )
+        check_shape(pose, ("B", self.pose_dim), "pose")
+        batch = pose.shape[0]
+        if wrist is not None:
+            check_shape(wrist, (batch, 3), "wrist")
+        if shape is not None:
+            check_shape(shape, (batch, self.num_betas), "shape")
+        for name, value in (("pose", pose), ("wrist", wrist), ("shape", shape)):
+            if value is not None and not torch.isfinite(value).all():
+                raise InvalidInputError(f"{name} holds NaN or inf values")
+        return batch
+
+    def extra_repr(self) -> str:
+        return (
+            f"name={self.name!r}, side={self.side!r}, vertices={self.num_vertices}, "
+            f"betas={self.num_betas}, use_pca={self.use_pca}, flat_hand_mean={self.flat_hand_mean}"
+        )
+
+
+def _finger_of_joint() -> np.ndarray:
+    """Finger label (0 palm, 1 thumb .. 5 little) of each of the 16 joints."""
+    labels = np.zeros(16, dtype=np.int64)
+    for k, finger in enumerate(FINGERS, start=1):
+        labels[list(FINGER_JOINTS[finger])] = k
+    return labels

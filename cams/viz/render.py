@@ -1,0 +1,160 @@
+"""A small software rasteriser: orthographic camera, z-buffer, Lambert shading, PNG output.
+
+Pure numpy (and zlib for the PNG), so pictures render the same on any machine without a GPU,
+a display or an OpenGL stack. Meant for previews and documentation, not for speed.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Camera", "Shape", "contact_sheet", "render", "write_png"]
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A triangle mesh to draw: (V, 3) vertices, (F, 3) faces, an RGB colour in [0, 1]."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    color: tuple[float, float, float] = (0.8, 0.7, 0.6)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """An orthographic camera looking from ``direction`` (toward the scene) with ``up`` up.
+
+    The view is fitted to the scene's bounds with a margin.
+    """
+
+    direction: tuple[float, float, float] = (-1.0, -1.0, -0.8)
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    margin: float = 0.08
+
+    def basis(self) -> np.ndarray:
+        """(3, 3) rows: right, up, forward (into the screen)."""
+        forward = np.asarray(self.direction, dtype=float)
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, np.asarray(self.up, dtype=float))
+        if np.linalg.norm(right) < 1e-9:  # looking along `up`: pick any perpendicular
+            right = np.cross(forward, [1.0, 0.0, 0.0])
+        right /= np.linalg.norm(right)
+        return np.stack([right, np.cross(right, forward), forward])
+
+
+def render(
+    shapes: list[Shape],
+    camera: Camera | None = None,
+    size: tuple[int, int] = (480, 480),
+    background: tuple[float, float, float] = (1.0, 1.0, 1.0),
+) -> np.ndarray:
+    """Render ``shapes`` to an (H, W, 3) uint8 image (``size`` is width, height)."""
+    camera = camera or Camera()
+    width, height = size
+    basis = camera.basis()
+    light = -basis[2] * 0.6 + basis[1] * 0.5 - basis[0] * 0.3
+    light /= np.linalg.norm(light)
+    everything = np.concatenate([s.vertices for s in shapes]) @ basis.T
+    lo, hi = everything[:, :2].min(0), everything[:, :2].max(0)
+    extent = max(float((hi - lo).max()), 1e-9) * (1 + 2 * camera.margin)
+    scale = min(width, height) / extent
+    centre = (lo + hi) / 2
+    image = np.tile(np.asarray(background, dtype=float), (height, width, 1))
+    depth = np.full((height, width), np.inf)
+    for shape in shapes:
+        view = np.asarray(shape.vertices, dtype=float) @ basis.T
+        px = (view[:, 0] - centre[0]) * scale + width / 2
+        py = height / 2 - (view[:, 1] - centre[1]) * scale
+        tri = np.asarray(shape.faces, dtype=np.int64)
+        normals = np.cross(
+            shape.vertices[tri[:, 1]] - shape.vertices[tri[:, 0]],
+            shape.vertices[tri[:, 2]] - shape.vertices[tri[:, 0]],
+        )
+        lengths = np.linalg.norm(normals, axis=1)
+        keep = lengths > 0
+        normals[keep] /= lengths[keep, None]
+        # Two-sided Lambert shading with an ambient floor: open meshes still read well.
+        shade = 0.25 + 0.75 * np.abs(normals @ light)
+        colors = np.clip(np.asarray(shape.color)[None] * shade[:, None], 0, 1)
+        for f in np.flatnonzero(keep):
+            _fill_triangle(px[tri[f]], py[tri[f]], view[tri[f], 2], colors[f], image, depth)
+    return (image * 255 + 0.5).astype(np.uint8)
+
+
+def _fill_triangle(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    color: np.ndarray,
+    image: np.ndarray,
+    depth: np.ndarray,
+) -> None:
+    height, width = depth.shape
+    x0, x1 = max(int(np.floor(x.min())), 0), min(int(np.ceil(x.max())), width - 1)
+    y0, y1 = max(int(np.floor(y.min())), 0), min(int(np.ceil(y.max())), height - 1)
+    if x0 > x1 or y0 > y1:
+        return
+    area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])
+    if abs(area) < 1e-12:
+        return
+    gx, gy = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
+    w0 = ((x[1] - gx) * (y[2] - gy) - (x[2] - gx) * (y[1] - gy)) / area
+    w1 = ((x[2] - gx) * (y[0] - gy) - (x[0] - gx) * (y[2] - gy)) / area
+    w2 = 1.0 - w0 - w1
+    inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+    if not inside.any():
+        return
+    z_pix = w0 * z[0] + w1 * z[1] + w2 * z[2]
+    window = depth[y0 : y1 + 1, x0 : x1 + 1]
+    nearer = inside & (z_pix < window)
+    window[nearer] = z_pix[nearer]
+    image[y0 : y1 + 1, x0 : x1 + 1][nearer] = color
+
+
+def contact_sheet(
+    images: list[np.ndarray], columns: int, gap: int = 6, background: int = 255
+) -> np.ndarray:
+    """Tile same-sized images into a grid, row by row."""
+    height, width = images[0].shape[:2]
+    rows = -(-len(images) // columns)
+    sheet = np.full(
+        (rows * height + (rows + 1) * gap, columns * width + (columns + 1) * gap, 3),
+        background,
+        dtype=np.uint8,
+    )
+    for k, image in enumerate(images):
+        r, c = divmod(k, columns)
+        top, left = gap + r * (height + gap), gap + c * (width + gap)
+        sheet[top : top + height, left : left + width] = image
+    return sheet
+
+
+def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
+    """Write an (H, W, 3) uint8 image as PNG, atomically (temporary file, then rename)."""
+    image = np.ascontiguousarray(image, dtype=np.uint8)
+    height, width = image.shape[:2]
+    raw = b"".join(b"\x00" + image[row].tobytes() for row in range(height))
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(raw, 9))
+        + chunk(b"IEND", b"")
+    )
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=target.parent, suffix=".tmp", delete=False) as tmp:
+        tmp.write(png)
+    os.replace(tmp.name, target)
