@@ -2,7 +2,9 @@
 
 Each finger joint gets a frame from the rest skeleton: x (twist) along the bone toward the
 tip, y (spread) the palmar direction orthogonalised against it, z (bend) = x cross y, so that a
-positive bend is flexion for every joint of either hand. A pose is written as (twist, spread,
+positive bend is flexion for every joint of either hand. The palmar direction is -y (MANO's
+palm faces -y) for the fingers; for the thumb, which opposes, it is the sum of -y and the
+direction from the thumb's base to the little finger's base. A pose is written as (twist, spread,
 bend) angles per joint in those frames; :class:`BoundedHandPose` maps unbounded parameters
 into the anatomical limits with a sigmoid and then to MANO axis-angles, differentiably, for
 the optimisers.
@@ -12,8 +14,6 @@ limits mean the same motion on both hands.
 """
 
 from __future__ import annotations
-
-import math
 
 import torch
 from torch import nn
@@ -26,6 +26,7 @@ __all__ = [
     "BoundedHandPose",
     "anatomical_frames",
     "angles_to_axis_angle",
+    "fist_angles",
     "matrix_to_axis_angle",
 ]
 
@@ -44,24 +45,22 @@ JOINT_LIMITS_DEG: tuple[tuple[tuple[float, float], ...], ...] = (
     *_THUMB,
 )
 
-#: Palmar direction hints in MANO's right-hand frame: fingers flex toward -y; the thumb's
-#: frame follows manotorch's (1, 1, 1) dorsal hint.
-_FINGER_PALMAR = (0.0, -1.0, 0.0)
-_THUMB_PALMAR = tuple(-1.0 / math.sqrt(3.0) for _ in range(3))
+#: Palmar direction in MANO's frame (either hand): fingers flex toward -y.
+_PALMAR = (0.0, -1.0, 0.0)
 
 
 def anatomical_frames(model: HandModel) -> torch.Tensor:
     """(15, 3, 3) rest frames of joints 1..15 (columns: twist, spread, bend axes), model frame."""
     out = model(torch.zeros(1, model.pose_dim, dtype=model.v_template.dtype))
     joints, tips = out.joints16[0], out.vertices[0, model.tip_vertex_ids]
-    mirror = torch.tensor([-1.0, 1.0, 1.0], dtype=joints.dtype) if model.side == "left" else 1.0
+    palmar = torch.tensor(_PALMAR, dtype=joints.dtype)
+    # The thumb opposes: it flexes palmward and toward the little finger's base.
+    toward_little = joints[7] - joints[13]
+    thumb_hint = toward_little / toward_little.norm() + 0.3 * palmar
     frames = torch.zeros(15, 3, 3, dtype=joints.dtype)
     tip_of = {"thumb": 0, "index": 1, "middle": 2, "ring": 3, "little": 4}
     for finger, chain in FINGER_JOINTS.items():
-        hint = torch.tensor(
-            _THUMB_PALMAR if finger == "thumb" else _FINGER_PALMAR, dtype=joints.dtype
-        )
-        hint = hint * mirror
+        hint = thumb_hint if finger == "thumb" else palmar
         ends = [*chain[1:], None]
         for joint, child in zip(chain, ends, strict=True):
             end = tips[tip_of[finger]] if child is None else joints[child]
@@ -148,3 +147,10 @@ class BoundedHandPose(nn.Module):
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
         return angles_to_axis_angle(self.angles(raw), self.frames, self.side)
+
+
+def fist_angles(dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """(15, 3) anatomical angles (radians) of a closed fist, thumb folded over the fingers."""
+    finger = ((0.0, 0.0, 80.0), (0.0, 0.0, 85.0), (0.0, 0.0, 40.0))  # MCP, PIP, DIP
+    thumb = ((0.0, 0.0, 30.0), (0.0, 0.0, 45.0), (0.0, 0.0, 50.0))  # CMC, MCP, IP
+    return torch.tensor((*finger * 4, *thumb), dtype=dtype).deg2rad()
