@@ -1,5 +1,6 @@
 """Options shared by several commands."""
 
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -16,3 +17,12 @@ ThreadsOpt = Annotated[
 JsonOpt = Annotated[
     bool, typer.Option("--json", help="Print the results as JSON on stdout instead of a table.")
 ]
+ManoDirOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--mano-dir",
+        help="Folder holding MANO_RIGHT.pkl / MANO_LEFT.pkl (default: $CAMS_MANO_DIR).",
+        show_default=False,
+    ),
+]
+SideOpt = Annotated[str, typer.Option("--side", help="Which hand: right or left.")]

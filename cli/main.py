@@ -7,7 +7,7 @@ import typer
 from rich.console import Console
 
 from cams.errors import CamsError
-from cli import geometry
+from cli import geometry, hand
 
 #: Printed to stderr; stdout carries results only.
 err_console = Console(stderr=True)
@@ -22,6 +22,7 @@ def make_app() -> typer.Typer:
         add_completion=False,
     )
     app.add_typer(geometry.app, name="geometry", rich_help_panel="Engine")
+    app.add_typer(hand.app, name="hand", rich_help_panel="Models")
     return app
 
 

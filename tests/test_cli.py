@@ -77,3 +77,30 @@ def test_bad_options_are_usage_errors(monkeypatch, capsys):
     code, captured = _run_main(monkeypatch, capsys, ["geometry", "inspect", "--points", "0"])
     assert code == 2
     assert "--points" in captured.err
+
+
+def test_hand_inspect_builtin_and_picture(tmp_path):
+    png = tmp_path / "hand.png"
+    result = runner.invoke(app, ["hand", "inspect", "--side", "left", "--png", str(png)])
+    assert result.exit_code == 0, result.output
+    assert "built-in hand (left)" in result.stdout and "1,630" in result.stdout
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_hand_inspect_mano_from_a_folder(tmp_path):
+    import pickle
+
+    from test_hand_mano import mano_arrays
+
+    with open(tmp_path / "MANO_RIGHT.pkl", "wb") as f:
+        pickle.dump(mano_arrays(0), f, protocol=2)
+    result = runner.invoke(app, ["hand", "inspect", "--model", "mano", "--mano-dir", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "MANO hand (right)" in result.stdout
+
+
+def test_hand_inspect_without_mano_says_where_to_get_it(monkeypatch, capsys):
+    monkeypatch.delenv("CAMS_MANO_DIR", raising=False)
+    code, captured = _run_main(monkeypatch, capsys, ["hand", "inspect", "--model", "mano"])
+    assert code == 2
+    assert "mano.is.tue.mpg.de" in captured.err and "built-in hand works" in captured.err
