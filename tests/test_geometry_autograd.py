@@ -84,3 +84,12 @@ def test_bad_inputs_raise_typed_errors(ball):
         signed_distance_torch(ball, torch.zeros(2, 2, 3), _poses(3, 0))
     with pytest.raises(InvalidInputError, match="detach"):
         signed_distance_torch(ball, torch.zeros(1, 2, 3), torch.eye(4, requires_grad=True)[None])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_points_give_cuda_distances_and_gradients(ball):
+    points = torch.tensor([[[0.0, 0.0, 0.2], [0.05, 0.0, 0.0]]], device="cuda", requires_grad=True)
+    sd = signed_distance_torch(ball, points)
+    assert sd.device.type == "cuda"
+    sd.sum().backward()
+    assert points.grad.device.type == "cuda" and torch.isfinite(points.grad).all()

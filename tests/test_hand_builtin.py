@@ -181,3 +181,14 @@ def test_bad_arguments():
         create_hand_model(side="middle")
     with pytest.raises(InvalidInputError, match="kind"):
         create_hand_model("robot")
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_matches_cpu():
+    cpu = create_hand_model(dtype=torch.float64)
+    gpu = create_hand_model(dtype=torch.float64).to("cuda")
+    pose = torch.randn(8, 48, dtype=torch.float64) * 0.3
+    wrist = torch.randn(8, 3, dtype=torch.float64)
+    a = cpu(pose, wrist).vertices
+    b = gpu(pose.cuda(), wrist.cuda()).vertices
+    torch.testing.assert_close(b.cpu(), a, atol=1e-10, rtol=0)

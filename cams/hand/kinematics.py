@@ -78,5 +78,8 @@ def linear_blend_skinning(
     vertices: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor
 ) -> torch.Tensor:
     """(B, V, 3) rest vertices, (V, J) weights, (B, J, 4, 4) transforms -> (B, V, 3)."""
-    blended = torch.einsum("vj,bjrc->bvrc", weights, transforms)
-    return (blended[..., :3, :3] @ vertices[..., None])[..., 0] + blended[..., :3, 3]
+    batch, joints = transforms.shape[:2]
+    # Blend only the top 3 x 4 block (the last row is constant): one (V, J) x (J, 12) matmul.
+    top = transforms[..., :3, :].reshape(batch, joints, 12)
+    blended = torch.matmul(weights, top).reshape(batch, -1, 3, 4)
+    return torch.einsum("bvij,bvj->bvi", blended[..., :3], vertices) + blended[..., 3]

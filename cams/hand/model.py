@@ -138,6 +138,8 @@ class HandModel(nn.Module):
         buffer("hands_components", arrays.hands_components[: self.num_pca_comps])
         mean = np.zeros(45) if flat_hand_mean else arrays.hands_mean
         buffer("hands_mean", mean)
+        # The built-in hand has none; skip a (B, 135) x (135, 3V) product of zeros.
+        self.has_pose_blend_shapes = bool(np.any(arrays.posedirs))
         buffer("faces", arrays.faces, torch.long)
         buffer("tip_vertex_ids", arrays.tip_vertex_ids, torch.long)
         segment = arrays.weights.argmax(axis=1)
@@ -203,8 +205,10 @@ class HandModel(nn.Module):
         shaped = self.v_template + blend_shapes(betas, self.shapedirs)
         rest_joints = torch.einsum("jv,bvd->bjd", self.J_regressor, shaped)
         eye = torch.eye(3, dtype=pose.dtype, device=pose.device)
-        features = (rotations[:, 1:] - eye).reshape(batch, -1)
-        posed = shaped + (features @ self.posedirs).reshape(batch, -1, 3)
+        posed = shaped
+        if self.has_pose_blend_shapes:
+            features = (rotations[:, 1:] - eye).reshape(batch, -1)
+            posed = shaped + (features @ self.posedirs).reshape(batch, -1, 3)
         joints16, transforms = rigid_transforms(rotations, rest_joints, self.parents)
         vertices = linear_blend_skinning(posed, self.weights, transforms)
         if wrist is not None:
