@@ -8,6 +8,7 @@ The Rust extension raises these same classes (it imports them by name).
 __all__ = [
     "CamsError",
     "DTypeError",
+    "GoalError",
     "InvalidInputError",
     "InvalidMeshError",
     "ModelFileError",
@@ -25,6 +26,14 @@ class InvalidInputError(CamsError, ValueError):
 
 class InvalidMeshError(InvalidInputError):
     """A triangle mesh is empty, has non-finite vertices or out-of-range face indices."""
+
+
+class GoalError(InvalidInputError):
+    """A goal sequence does not fit its object; ``problems`` lists every problem found."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("; ".join(problems))
+        self.problems = problems
 
 
 class ModelFileError(CamsError, ValueError):
