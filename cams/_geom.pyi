@@ -5,11 +5,14 @@ from typing import final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Mesh", "__version__", "num_threads", "set_num_threads"]
+__all__ = ["Mesh", "__version__", "nnls_batch", "num_threads", "set_num_threads"]
 __version__: str
 
 def set_num_threads(threads: int) -> None: ...
 def num_threads() -> int: ...
+def nnls_batch(
+    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], cols: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 
 @final
 class Mesh:

@@ -19,6 +19,7 @@ pub mod error;
 pub mod math;
 pub mod mesh;
 pub mod metrics;
+pub mod nnls;
 pub mod parallel;
 pub mod query;
 pub mod triangle;

@@ -61,6 +61,17 @@ impl<'py, T: numpy::Element> Rows<'py, T> {
         Ok(Self { array, shape })
     }
 
+    /// Extracts `obj` as an array of element type `T` with `ndim` dimensions of any size.
+    pub(crate) fn extract_any(
+        name: &str,
+        obj: &Bound<'py, PyAny>,
+        ndim: usize,
+        expected: &str,
+        dtype_name: &str,
+    ) -> PyResult<Self> {
+        Self::extract(name, obj, ndim, &[], expected, dtype_name)
+    }
+
     /// The array's shape.
     pub(crate) fn shape(&self) -> &[usize] {
         &self.shape
