@@ -12,6 +12,7 @@ __all__ = [
     "InvalidInputError",
     "InvalidMeshError",
     "ModelFileError",
+    "MotionFileError",
     "ShapeError",
 ]
 
@@ -38,6 +39,10 @@ class GoalError(InvalidInputError):
 
 class ModelFileError(CamsError, ValueError):
     """A model or data file is unreadable, corrupted, incomplete or not what it claims to be."""
+
+
+class MotionFileError(ModelFileError):
+    """A motion file has the wrong format or version, misses arrays, or holds bad values."""
 
 
 class ShapeError(InvalidInputError):

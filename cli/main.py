@@ -7,7 +7,7 @@ import typer
 from rich.console import Console
 
 from cams.errors import CamsError
-from cli import geometry, hand
+from cli import geometry, hand, objects, score
 
 #: Printed to stderr; stdout carries results only.
 err_console = Console(stderr=True)
@@ -23,6 +23,8 @@ def make_app() -> typer.Typer:
     )
     app.add_typer(geometry.app, name="geometry", rich_help_panel="Engine")
     app.add_typer(hand.app, name="hand", rich_help_panel="Models")
+    app.add_typer(objects.app, name="object", rich_help_panel="Models")
+    app.command(name="score", rich_help_panel="Pipeline")(score.score)
     return app
 
 

@@ -11,9 +11,12 @@ A goal file is JSON, written by hand or by a tool::
       ]
     }
 
-A state gives joint values by joint name (radians) and/or the root pose
-(``{"position": [x, y, z], "axis_angle": [rx, ry, rz]}``, metres and radians, world frame);
-whatever a stage's end leaves out stays as it was. The paper's raw form is accepted too: instead
+A state gives joint values by joint name (radians, or ``{"fraction": f}`` of the joint's range
+from its lower limit, so one file fits every instance of a category) and/or the root pose: either
+absolute, ``{"position": [x, y, z], "axis_angle": [rx, ry, rz]}`` (metres, radians, world frame),
+or relative to the previous state, ``{"offset": {"position": [dx, dy, dz], "axis_angle": [...]}}``
+(a world translation, and a rotation about the root's origin). Whatever a stage's end leaves out
+stays as it was. The paper's raw form is accepted too: instead
 of states, ``"part_poses"`` holds, for the start and each stage end, one 6D pose per part
 (``[rx, ry, rz, tx, ty, tz]``: axis-angle then translation), which must respect the joints.
 """
@@ -158,6 +161,9 @@ def parse_goals(data: Any, obj: ArticulatedObject) -> GoalSequence:
         problems.append(
             f"goal format version {data.get('version')!r} is not supported (CAMS reads {VERSION})"
         )
+    unknown = set(data) - {"format", "version", "category", "task", "start", "stages", "part_poses"}
+    if unknown:
+        problems.append(f"unknown top-level keys {sorted(unknown)}")
     category = data.get("category", obj.category)
     if category != obj.category:
         problems.append(f"the goals are for a {category}, but the object is a {obj.category}")
@@ -217,10 +223,21 @@ def _state(
             known = sorted(revolute) or "none"
             problems.append(f"{where}: unknown joint {name!r} (this {obj.category} has {known})")
             continue
-        if not isinstance(value, int | float) or not np.isfinite(value):
-            problems.append(f"{where}: joint {name!r} must be a finite number, got {value!r}")
-            continue
         joint = revolute[name]
+        if isinstance(value, dict) and set(value) == {"fraction"}:
+            fraction = value["fraction"]
+            if not isinstance(fraction, int | float) or not 0.0 <= fraction <= 1.0:
+                problems.append(
+                    f"{where}: joint {name!r}: fraction must be between 0 and 1, got {fraction!r}"
+                )
+                continue
+            value = joint.lower + fraction * (joint.upper - joint.lower)
+        if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value):
+            problems.append(
+                f"{where}: joint {name!r} must be a finite number or {{'fraction': f}}, "
+                f"got {value!r}"
+            )
+            continue
         if not joint.lower - 1e-9 <= value <= joint.upper + 1e-9:
             problems.append(
                 f"{where}: joint {name!r} = {value} is outside its limits "
@@ -235,6 +252,15 @@ def _state(
 
 
 def _root_pose(raw: Any, where: str, problems: list[str], fallback: np.ndarray) -> np.ndarray:
+    if isinstance(raw, dict) and "offset" in raw:
+        if set(raw) != {"offset"}:
+            problems.append(f"{where}: a root_pose with an offset takes nothing else")
+            return fallback
+        offset = _root_pose(raw["offset"], where, problems, np.eye(4))
+        pose = np.eye(4)
+        pose[:3, :3] = offset[:3, :3] @ fallback[:3, :3]
+        pose[:3, 3] = fallback[:3, 3] + offset[:3, 3]
+        return pose
     try:
         position = np.asarray(raw.get("position", fallback[:3, 3]), dtype=np.float64)
         rotation = np.asarray(

@@ -115,13 +115,17 @@ fn solve(a: &DMatrix<Real>, b: &DVector<Real>) -> NnlsSolution {
     }
     let tolerance = 10.0 * Real::EPSILON * a.abs().column_sum().max() * rows.max(cols) as Real;
     let mut passive = vec![false; cols];
+    // Columns that were just tried and could not enter the passive set (s_j <= 0 at once, a
+    // numerical tie with dependent columns): skipped until the passive set changes, which stops
+    // Lawson-Hanson from cycling on them.
+    let mut rejected = vec![false; cols];
     let mut w = a.tr_mul(b);
     let mut iterations = 0;
     let max_iterations = 3 * cols.max(10);
-    loop {
+    while iterations <= max_iterations {
         // The most promising column not yet in the passive set.
         let candidate = (0..cols)
-            .filter(|&j| !passive[j] && w[j] > tolerance)
+            .filter(|&j| !passive[j] && !rejected[j] && w[j] > tolerance)
             .max_by(|&i, &j| w[i].total_cmp(&w[j]));
         let Some(j) = candidate else { break };
         passive[j] = true;
@@ -145,8 +149,10 @@ fn solve(a: &DMatrix<Real>, b: &DVector<Real>) -> NnlsSolution {
                 }
             }
         }
-        if iterations > max_iterations {
-            break;
+        if passive[j] {
+            rejected.iter_mut().for_each(|r| *r = false);
+        } else {
+            rejected[j] = true;
         }
         w = a.tr_mul(&(b - a * &x));
     }
@@ -163,8 +169,17 @@ fn least_squares_on(a: &DMatrix<Real>, b: &DVector<Real>, passive: &[bool]) -> D
     let ids: Vec<usize> = (0..passive.len()).filter(|&k| passive[k]).collect();
     let columns = a.select_columns(&ids);
     let normal = columns.tr_mul(&columns);
+    // Cholesky squares the condition number: trust it only when its pivots are well away from
+    // zero (opposite hinge forces, for one, make columns exactly dependent).
+    let well_conditioned = |l: &DMatrix<Real>| {
+        let diagonal = l.diagonal();
+        let (lo, hi) = (diagonal.min(), diagonal.max());
+        lo > 0.0 && lo * lo > 1e-10 * hi * hi
+    };
     let solution = match normal.cholesky() {
-        Some(chol) if ids.len() <= a.nrows() => chol.solve(&columns.tr_mul(b)),
+        Some(chol) if ids.len() <= a.nrows() && well_conditioned(&chol.l()) => {
+            chol.solve(&columns.tr_mul(b))
+        }
         _ => columns
             .svd(true, true)
             .solve(b, 1e-12)

@@ -1,0 +1,345 @@
+"""Pen, Mov and Art of one hand-object sequence (definitions of CAMS's Table 2, made exact).
+
+All quantities are in the world frame, metres, seconds (frame ``t`` is at ``t / fps``).
+
+**Contacts.** A hand vertex touches a part when it is inside it or within ``contact_distance``
+of its surface (the engine's kernels); the contact point is its closest surface point and ``n``
+the outward normal there.
+
+**Pen** is the share (%) of hand vertices deeper than ``penetration_depth`` inside a part, over
+all frames and parts (a vertex inside two parts counts twice), also max depth (mm) and the
+contact ratio (share of frames with any contact).
+
+**Mov** asks, for every frame 1..T-2, whether non-negative forces can produce the motion of
+every part: required force ``m (a + g z)`` at the part's centre of mass (unit mass per mesh
+vertex, centre = vertex mean, ``a`` by central differences) and required torque
+``I (w+ - w-) fps + w x I w`` (``w+-`` the angular velocities of the next and previous frame
+steps, ``I`` the vertex inertia tensor, ``w`` their mean). Available forces: at each hand contact a
+4-edge friction pyramid ``-n +- mu t1``, ``-n +- mu t2`` (``t1 = unit(n x r)`` for a random
+``r``, ``t2 = n x t1``); at up to ``table_samples`` random part vertices lower than the table
+plus ``table_distance``, the same pyramid about ``+z`` (tangents along x and y); the table is
+z = 0 (CAMS's convention), or the object's lowest point at frame 0 if that is lower — the
+paper takes the lowest point at frame 0 alone, which gives an object held in the air from
+frame 0 a table to stand on; and for each
+revolute joint, at ``hinge_points`` points along the axis (spanning the parent part), equal
+and opposite forces along the two directions perpendicular to the axis, on both parts. Each
+part's force rows are divided by its weight ``m g`` and torque rows by ``m g l`` (``l`` the
+mean vertex distance to the centre), so the balance is dimensionless; the frame passes when the
+non-negative least-squares residual is below ``residual_threshold``. Mov = passing frames /
+(T - 2).
+
+**Art** (objects with a revolute joint) takes the frames where the joint moves more than
+``moving_angle`` to the next frame, in direction ``s = sign(dq)``. About the joint's axis
+(origin ``o``, direction ``a``), each candidate push on a part gives a torque
+``((c - o) x f) . a``: unit pushes ``f = -n`` at its hand contacts, gravity ``(0, 0, -1)`` at
+its centre, and ``+z`` at up to ``art_table_samples`` of its table vertices. The child's
+drive is ``max(0, max s tau) / l1`` and the parent's ``max(0, max -s tau) / l0``, ``l`` each
+part's mean vertex distance to the axis; the frame passes when both exceed ``art_threshold``.
+Art = passing / moving frames; ``None`` for rigid objects (or when the joint never moves).
+
+**Randomness.** Frame ``t`` draws from ``numpy.random.default_rng([seed, t])``: first one
+normal 3-vector per hand contact (parts in order, vertices in index order) for the tangents,
+then for each part in order the table sample (``choice`` without replacement among its table
+vertices, in index order). Art draws from ``default_rng([seed, t, 1])``: per part in order, its
+table pushes. Same seed, same score.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cams.geometry import Mesh
+from cams.geometry.solvers import nnls_batch
+from cams.metrics.params import ScoreParams
+from cams.objects.model import ArticulatedObject, Joint
+
+__all__ = ["SequenceScore", "friction_pyramid", "score_sequence"]
+
+
+@dataclass(frozen=True)
+class SequenceScore:
+    """The scores of one sequence, with the per-frame verdicts behind them."""
+
+    pen_percent: float
+    max_depth_mm: float
+    contact_ratio: float
+    mov: float
+    art: float | None
+    mov_frames: np.ndarray
+    art_frames: np.ndarray
+    art_frame_ids: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Contacts:
+    """Per part: (T, V) mask, (T, V, 3) world points, (T, V, 3) outward normals, (T, V) depth."""
+
+    mask: list[np.ndarray]
+    points: list[np.ndarray]
+    normals: list[np.ndarray]
+    depth: list[np.ndarray]
+
+
+def friction_pyramid(normals: np.ndarray, references: np.ndarray, mu: float) -> np.ndarray:
+    """(N, 4, 3) pushing edges ``-n +- mu t1``, ``-n +- mu t2`` for outward normals (N, 3).
+
+    ``t1 = unit(n x r)`` with the reference vectors ``r`` (N, 3); ``t2 = n x t1``.
+    """
+    t1 = np.cross(normals, references)
+    norm = np.linalg.norm(t1, axis=1, keepdims=True)
+    # A reference parallel to n (measure zero) falls back to a fixed perpendicular.
+    fallback = np.cross(
+        normals, np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    )
+    t1 = np.where(
+        norm > 1e-12,
+        t1 / np.maximum(norm, 1e-300),
+        fallback / np.linalg.norm(fallback, axis=1, keepdims=True),
+    )
+    t2 = np.cross(normals, t1)
+    push = -normals[:, None, :]
+    signs = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    return push + mu * (signs[None, :, :1] * t1[:, None, :] + signs[None, :, 1:] * t2[:, None, :])
+
+
+def _contacts(
+    obj: ArticulatedObject, hand: np.ndarray, part_poses: np.ndarray, p: ScoreParams
+) -> _Contacts:
+    masks, points, normals, depths = [], [], [], []
+    for k, part in enumerate(obj.parts):
+        frames = Mesh(part.vertices, part.faces).hand_part_frames(
+            hand,
+            part_poses[:, k],
+            penetration_depth=p.penetration_depth,
+            contact_distance=p.contact_distance,
+            sign="winding",
+        )
+        masks.append(frames.contact)
+        points.append(frames.contact_points)
+        normals.append(frames.contact_normals)
+        depths.append(frames.depth)
+    return _Contacts(masks, points, normals, depths)
+
+
+def _world(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    return vertices @ pose[:3, :3].T + pose[:3, 3]
+
+
+def _joint_axis(
+    obj: ArticulatedObject, joint: Joint, parent_pose: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    frame = parent_pose @ joint.origin
+    return frame[:3, 3], frame[:3, :3] @ joint.axis
+
+
+def _perpendicular(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(axis, e1)
+
+
+def _table_height(obj: ArticulatedObject, poses: np.ndarray) -> float:
+    lowest = min(_world(part.vertices, poses[0, k])[:, 2].min() for k, part in enumerate(obj.parts))
+    return min(0.0, float(lowest))
+
+
+def _table_candidates(vertices_world: np.ndarray, floor: float, p: ScoreParams) -> np.ndarray:
+    return np.flatnonzero(vertices_world[:, 2] < floor + p.table_distance)
+
+
+def score_sequence(
+    obj: ArticulatedObject,
+    hand: np.ndarray,
+    part_poses: np.ndarray,
+    joint_values: np.ndarray | None = None,
+    joint_names: tuple[str, ...] = (),
+    params: ScoreParams | None = None,
+) -> SequenceScore:
+    """Pen / Mov / Art of a hand sequence (T, V, 3) moving an object (T, P, 4, 4)."""
+    p = params or ScoreParams()
+    frames, vertices = hand.shape[:2]
+    contacts = _contacts(obj, hand, part_poses, p)
+    depth = np.stack(contacts.depth)  # (P, T, V)
+    pen_percent = 100.0 * float((depth > p.penetration_depth).sum()) / (frames * vertices)
+    touching = np.any(np.stack(contacts.mask), axis=(0, 2))
+    mov_frames = _mov(obj, part_poses, contacts, p)
+    art_ids, art_frames = _art(obj, part_poses, contacts, joint_values, joint_names, p)
+    return SequenceScore(
+        pen_percent=pen_percent,
+        max_depth_mm=1e3 * float(depth.max(initial=0.0)),
+        contact_ratio=float(touching.mean()) if frames else 0.0,
+        mov=float(mov_frames.mean()) if len(mov_frames) else 0.0,
+        art=float(art_frames.mean()) if len(art_frames) else None,
+        mov_frames=mov_frames,
+        art_frames=art_frames,
+        art_frame_ids=art_ids,
+    )
+
+
+# --------------------------------------------------------------------------- Mov
+def _mov(
+    obj: ArticulatedObject, poses: np.ndarray, contacts: _Contacts, p: ScoreParams
+) -> np.ndarray:
+    frames = poses.shape[0]
+    if frames < 3:
+        return np.zeros(0, dtype=bool)
+    parts = obj.parts
+    mass = np.array([len(part.vertices) for part in parts], dtype=float)
+    local_com = [part.vertices.mean(axis=0) for part in parts]
+    inertia_body, size = [], []
+    for part, com in zip(parts, local_com, strict=True):
+        r = part.vertices - com
+        inertia_body.append(np.eye(3) * (r * r).sum() - r.T @ r)
+        size.append(float(np.linalg.norm(r, axis=1).mean()))
+    floor = _table_height(obj, poses)
+    revolute = [j for j in obj.joints if j.kind == "revolute"]
+    names = obj.part_names
+    matrices, targets = [], []
+    for t in range(1, frames - 1):
+        rng = np.random.default_rng([p.seed, t])
+        columns: list[np.ndarray] = []
+        target = np.zeros(6 * len(parts))
+        scale = np.empty(6 * len(parts))
+        coms = []
+        for k in range(len(parts)):
+            com = [
+                poses[s, k, :3, :3] @ local_com[k] + poses[s, k, :3, 3] for s in (t - 1, t, t + 1)
+            ]
+            coms.append(com[1])
+            accel = (com[2] - 2 * com[1] + com[0]) * p.fps**2
+            rotation = poses[t, k, :3, :3]
+            inertia = rotation @ inertia_body[k] @ rotation.T
+            w_next = Rotation.from_matrix(poses[t + 1, k, :3, :3] @ rotation.T).as_rotvec() * p.fps
+            w_prev = Rotation.from_matrix(rotation @ poses[t - 1, k, :3, :3].T).as_rotvec() * p.fps
+            w_mean = 0.5 * (w_next + w_prev)
+            torque = inertia @ (w_next - w_prev) * p.fps + np.cross(w_mean, inertia @ w_mean)
+            target[6 * k : 6 * k + 3] = mass[k] * (accel + np.array([0.0, 0.0, p.gravity]))
+            target[6 * k + 3 : 6 * k + 6] = torque
+            scale[6 * k : 6 * k + 3] = 1.0 / (mass[k] * p.gravity)
+            scale[6 * k + 3 : 6 * k + 6] = 1.0 / (mass[k] * p.gravity * max(size[k], 1e-9))
+        # Hand contacts: tangents drawn for every contact, parts in order, vertices in order.
+        hits = [np.flatnonzero(contacts.mask[k][t]) for k in range(len(parts))]
+        references = rng.normal(size=(sum(len(h) for h in hits), 3))
+        start = 0
+        for k, ids in enumerate(hits):
+            if len(ids):
+                edges = friction_pyramid(
+                    contacts.normals[k][t, ids], references[start : start + len(ids)], p.friction
+                )
+                columns.append(
+                    _wrench_columns(k, len(parts), contacts.points[k][t, ids], edges, coms[k])
+                )
+            start += len(ids)
+        for k, part in enumerate(parts):
+            world = _world(part.vertices, poses[t, k])
+            candidates = _table_candidates(world, floor, p)
+            if len(candidates):
+                chosen = np.sort(
+                    rng.choice(
+                        candidates, size=min(p.table_samples, len(candidates)), replace=False
+                    )
+                )
+                up = np.tile([0.0, 0.0, -1.0], (len(chosen), 1))  # outward normal of the bottom
+                edges = friction_pyramid(up, np.tile([1.0, 0.0, 0.0], (len(chosen), 1)), p.friction)
+                columns.append(_wrench_columns(k, len(parts), world[chosen], edges, coms[k]))
+        for joint in revolute:
+            a, b = names.index(joint.parent), names.index(joint.child)
+            columns.append(_hinge_columns(obj, joint, poses[t], a, b, coms, len(parts), p))
+        matrix = np.concatenate(columns, axis=1) if columns else np.zeros((6 * len(parts), 0))
+        matrices.append(matrix * scale[:, None])
+        targets.append(target * scale)
+    _, residual = nnls_batch(matrices, np.array(targets))
+    return residual < p.residual_threshold
+
+
+def _wrench_columns(
+    k: int, parts: int, points: np.ndarray, edges: np.ndarray, com: np.ndarray
+) -> np.ndarray:
+    """(6 P, 4 N) columns: each pyramid edge's force and torque about the part's centre."""
+    forces = edges.reshape(-1, 3)
+    arms = np.repeat(points - com, 4, axis=0)
+    out = np.zeros((6 * parts, len(forces)))
+    out[6 * k : 6 * k + 3] = forces.T
+    out[6 * k + 3 : 6 * k + 6] = np.cross(arms, forces).T
+    return out
+
+
+def _hinge_columns(
+    obj: ArticulatedObject,
+    joint: Joint,
+    poses: np.ndarray,
+    a: int,
+    b: int,
+    coms: list[np.ndarray],
+    parts: int,
+    p: ScoreParams,
+) -> np.ndarray:
+    origin, axis = _joint_axis(obj, joint, poses[a])
+    parent_world = _world(obj.parts[a].vertices, poses[a])
+    along = (parent_world - origin) @ axis
+    points = origin + np.linspace(along.min(), along.max(), p.hinge_points)[:, None] * axis
+    e1, e2 = _perpendicular(axis)
+    forces = np.stack([e1, -e1, e2, -e2])
+    out = np.zeros((6 * parts, p.hinge_points * 4))
+    for i, point in enumerate(points):
+        for j, f in enumerate(forces):
+            col = 4 * i + j
+            out[6 * a : 6 * a + 3, col] = f
+            out[6 * a + 3 : 6 * a + 6, col] = np.cross(point - coms[a], f)
+            out[6 * b : 6 * b + 3, col] = -f
+            out[6 * b + 3 : 6 * b + 6, col] = np.cross(point - coms[b], -f)
+    return out
+
+
+# --------------------------------------------------------------------------- Art
+def _art(
+    obj: ArticulatedObject,
+    poses: np.ndarray,
+    contacts: _Contacts,
+    joint_values: np.ndarray | None,
+    joint_names: tuple[str, ...],
+    p: ScoreParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    revolute = [j for j in obj.joints if j.kind == "revolute"]
+    if not revolute or joint_values is None or joint_values.shape[1] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+    joint = revolute[0]  # the task's joint
+    q = (
+        joint_values[:, joint_names.index(joint.name)]
+        if joint.name in joint_names
+        else joint_values[:, 0]
+    )
+    names = obj.part_names
+    parent, child = names.index(joint.parent), names.index(joint.child)
+    floor = _table_height(obj, poses)
+    moving = np.flatnonzero(np.abs(np.diff(q)) > p.moving_angle)
+    verdicts = []
+    for t in moving:
+        direction = np.sign(q[t + 1] - q[t])
+        origin, axis = _joint_axis(obj, joint, poses[t, parent])
+        rng = np.random.default_rng([p.seed, int(t), 1])
+        drive = {}
+        for k, sign in ((parent, -direction), (child, direction)):
+            world = _world(obj.parts[k].vertices, poses[t, k])
+            radial = (world - origin) - np.outer((world - origin) @ axis, axis)
+            lever = float(np.linalg.norm(radial, axis=1).mean())
+            ids = np.flatnonzero(contacts.mask[k][t])
+            points = [contacts.points[k][t, ids], world.mean(axis=0)[None]]
+            forces = [-contacts.normals[k][t, ids], np.array([[0.0, 0.0, -1.0]])]
+            candidates = _table_candidates(world, floor, p)
+            if len(candidates):
+                chosen = np.sort(
+                    rng.choice(
+                        candidates, size=min(p.art_table_samples, len(candidates)), replace=False
+                    )
+                )
+                points.append(world[chosen])
+                forces.append(np.tile([0.0, 0.0, 1.0], (len(chosen), 1)))
+            torque = np.cross(np.concatenate(points) - origin, np.concatenate(forces)) @ axis
+            drive[k] = max(0.0, float((sign * torque).max())) / max(lever, 1e-9)
+        verdicts.append(drive[parent] > p.art_threshold and drive[child] > p.art_threshold)
+    return moving, np.array(verdicts, dtype=bool)

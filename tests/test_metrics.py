@@ -1,0 +1,177 @@
+"""Pen / Mov / Art: analytic cases, a second implementation (reference_scorer), bad files."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from reference_scorer import score as reference_score
+
+from cams.errors import InvalidInputError
+from cams.metrics import ScoreParams, score_sequence
+from cams.objects import ArticulatedObject, Joint, Part
+
+BOX = trimesh.creation.box([0.1, 0.1, 0.1])
+
+
+def _box():
+    return ArticulatedObject("kettle", (Part("body", BOX.vertices, BOX.faces),))
+
+
+def _still(frames, z):
+    poses = np.tile(np.eye(4), (frames, 1, 1, 1))
+    poses[..., 2, 3] = z
+    return poses
+
+
+def test_a_resting_box_passes_without_a_hand():
+    far = np.full((10, 5, 3), 5.0)
+    s = score_sequence(_box(), far, _still(10, 0.05))
+    assert s.mov == 1.0 and s.pen_percent == 0.0 and s.art is None and s.contact_ratio == 0.0
+
+
+def test_a_moving_box_with_the_hand_far_away_fails_every_frame():
+    poses = _still(10, 0.3)
+    poses[:, 0, 2, 3] += 0.002 * np.arange(10) ** 2  # accelerating upward, in the air
+    s = score_sequence(_box(), np.full((10, 5, 3), 5.0), poses)
+    assert s.mov == 0.0 and s.pen_percent == 0.0
+
+
+def test_a_box_held_by_opposed_fingertips_passes():
+    tips = np.array([[0.0499, 0.0, 0.3], [-0.0499, 0.0, 0.3]])
+    held = score_sequence(_box(), np.tile(tips, (10, 1, 1)), _still(10, 0.3))
+    assert held.mov == 1.0
+    # One fingertip cannot hold it up: friction needs a squeeze.
+    one = score_sequence(_box(), np.tile(tips[:1], (10, 1, 1)), _still(10, 0.3))
+    assert one.mov == 0.0
+
+
+def test_a_hand_sunk_one_centimetre_gives_the_exact_pen():
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-0.04, 0.04, size=(200, 2))
+    depth = rng.uniform(0.0, 0.01, size=200)  # below the top face by up to 1 cm
+    hand = np.column_stack([xy, 0.1 - depth])[None]
+    s = score_sequence(_box(), hand, _still(1, 0.05))
+    assert s.pen_percent == pytest.approx(100 * np.mean(depth > 0.005), abs=1e-12)
+    assert s.max_depth_mm == pytest.approx(1e3 * depth.max(), abs=1e-9)
+
+
+def _laptop(frames=12):
+    base = trimesh.creation.box([0.3, 0.24, 0.02])
+    lid = trimesh.creation.box([0.3, 0.24, 0.01])
+    lid_v = lid.vertices + [0.0, -0.12, 0.005]  # the lid extends toward -y from its hinge
+    origin = np.eye(4)
+    origin[:3, 3] = [0.0, 0.12, 0.0105]
+    joint = Joint("lid_hinge", "revolute", "base", "lid", origin, [-1.0, 0.0, 0.0], 0.0, 2.0)
+    root = np.eye(4)
+    root[2, 3] = 0.01
+    obj = ArticulatedObject(
+        "laptop",
+        (Part("base", base.vertices, base.faces), Part("lid", lid_v, lid.faces)),
+        (joint,),
+        root_pose=root,
+    )
+    q = np.linspace(0.2, 0.8, frames)[:, None]
+    poses = np.stack([obj.part_poses({"lid_hinge": v}) for v in q[:, 0]])
+    return obj, poses, q
+
+
+def _on_lid(poses, local_point):
+    return np.stack([pose[1, :3, :3] @ local_point + pose[1, :3, 3] for pose in poses])[:, None]
+
+
+def test_a_push_under_the_front_edge_drives_the_lid_open_and_one_on_top_does_not():
+    obj, poses, q = _laptop()
+    under_front = _on_lid(poses, np.array([0.0, -0.23, 0.0001]))  # just inside the underside
+    on_top = _on_lid(poses, np.array([0.0, -0.23, 0.0099]))  # just inside the top face
+    lifting = score_sequence(obj, under_front, poses, q, ("lid_hinge",))
+    pressing = score_sequence(obj, on_top, poses, q, ("lid_hinge",))
+    assert lifting.art == 1.0
+    assert pressing.art == 0.0
+    assert len(lifting.art_frame_ids) == len(q) - 1
+
+
+def test_art_is_none_when_the_joint_never_moves():
+    obj, poses, q = _laptop()
+    still = np.repeat(poses[:1], len(poses), axis=0)
+    s = score_sequence(obj, np.full((len(q), 3, 3), 5.0), still, np.zeros_like(q), ("lid_hinge",))
+    assert s.art is None
+
+
+def test_scores_are_deterministic_for_a_seed():
+    obj, poses, q = _laptop()
+    rng = np.random.default_rng(1)
+    hand = np.concatenate([_on_lid(poses, np.array([0.0, -0.23, 0.0001]))] * 3, axis=1)
+    hand = hand + rng.normal(scale=0.002, size=hand.shape)
+    a = score_sequence(obj, hand, poses, q, ("lid_hinge",), ScoreParams(seed=3))
+    b = score_sequence(obj, hand, poses, q, ("lid_hinge",), ScoreParams(seed=3))
+    np.testing.assert_array_equal(a.mov_frames, b.mov_frames)
+    np.testing.assert_array_equal(a.art_frames, b.art_frames)
+
+
+def test_bad_parameters():
+    with pytest.raises(InvalidInputError, match="friction"):
+        ScoreParams(friction=-1)
+    with pytest.raises(InvalidInputError, match="table_samples"):
+        ScoreParams(table_samples=0)
+
+
+# --------------------------------------------------------------------------- reference
+def _perturbed_sequence(category: str, seed: int, frames_per_stage: int = 6):
+    """An object of the category going through its example task, and a "hand": points on its
+    surface, moved with the parts, jittered by a few millimetres."""
+    from cams.objects.examples import example_goal_document
+    from cams.objects.generators import generate
+    from cams.objects.goals import parse_goals
+    from cams.objects.trajectory import object_trajectory
+
+    obj = generate(category, seed)
+    document = example_goal_document(category)
+    for stage in document["stages"]:
+        stage["frames"] = frames_per_stage
+    traj = object_trajectory(obj, parse_goals(document, obj))
+    rng = np.random.default_rng(seed)
+    points = []
+    for k, part in enumerate(obj.parts):
+        ids = rng.choice(len(part.vertices), size=60, replace=False)
+        local = part.vertices[ids]
+        points.append(
+            np.einsum("tij,nj->tni", traj.part_poses[:, k, :3, :3], local)
+            + traj.part_poses[:, k, None, :3, 3]
+        )
+    hand = np.concatenate(points, axis=1)
+    hand = hand + rng.normal(scale=0.004, size=hand.shape)
+    return obj, hand, traj
+
+
+@pytest.mark.parametrize("category", ["laptop", "bucket", "scissors", "pliers", "kettle"])
+def test_agrees_with_the_reference_implementation(category):
+    agree = total = 0
+    for seed in (0, 1):
+        obj, hand, traj = _perturbed_sequence(category, seed)
+        params = ScoreParams(seed=seed)
+        ours = score_sequence(
+            obj, hand, traj.part_poses, traj.joint_values, traj.joint_names, params
+        )
+        pen, mov, art_ids, art = reference_score(
+            obj, hand, traj.part_poses, traj.joint_values, traj.joint_names, params
+        )
+        assert ours.pen_percent == pytest.approx(pen, abs=1e-9)
+        agree += int((ours.mov_frames == mov).sum())
+        total += len(mov)
+        if len(art):
+            np.testing.assert_array_equal(ours.art_frame_ids, art_ids)
+            agree += int((ours.art_frames == art).sum())
+            total += len(art)
+    assert agree / total >= 0.99, f"{category}: {agree}/{total} frames agree"
+
+
+def test_a_real_hand_sequence_scores(tmp_path):
+    """The built-in hand closing on a box: finite, bounded scores."""
+    from cams.hand import create_hand_model
+
+    hand_model = create_hand_model(dtype=torch.float64)
+    poses = torch.zeros(5, 48, dtype=torch.float64)
+    wrist = torch.tensor([[0.12, 0.0, 0.05 + 0.035]] * 5, dtype=torch.float64)
+    vertices = hand_model(poses, wrist).vertices.numpy()
+    s = score_sequence(_box(), vertices, _still(5, 0.05))
+    assert 0 <= s.pen_percent <= 100 and 0 <= s.mov <= 1 and 0 <= s.contact_ratio <= 1
