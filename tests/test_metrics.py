@@ -58,7 +58,7 @@ def test_a_hand_sunk_one_centimetre_gives_the_exact_pen():
 def _laptop(frames=12):
     base = trimesh.creation.box([0.3, 0.24, 0.02])
     lid = trimesh.creation.box([0.3, 0.24, 0.01])
-    lid_v = lid.vertices + [0.0, -0.12, 0.005]  # the lid extends toward -y from its hinge
+    lid_v = lid.vertices + np.array([0.0, -0.12, 0.005])  # the lid extends toward -y from its hinge
     origin = np.eye(4)
     origin[:3, 3] = [0.0, 0.12, 0.0105]
     joint = Joint("lid_hinge", "revolute", "base", "lid", origin, [-1.0, 0.0, 0.0], 0.0, 2.0)

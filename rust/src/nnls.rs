@@ -150,7 +150,7 @@ fn solve(a: &DMatrix<Real>, b: &DVector<Real>) -> NnlsSolution {
             }
         }
         if passive[j] {
-            rejected.iter_mut().for_each(|r| *r = false);
+            rejected.fill(false);
         } else {
             rejected[j] = true;
         }
