@@ -116,9 +116,12 @@ def test_bad_parameters():
 
 
 # --------------------------------------------------------------------------- reference
-def _perturbed_sequence(category: str, seed: int, frames_per_stage: int = 6):
+def _perturbed_sequence(
+    category: str, seed: int, points: int, jitter: float, frames_per_stage: int = 6
+):
     """An object of the category going through its example task, and a "hand": points on its
-    surface, moved with the parts, jittered by a few millimetres."""
+    surface, moved with the parts, jittered by a few millimetres. Few points and a wide jitter
+    make sparse contacts, so that frames pass and fail."""
     from cams.objects.examples import example_goal_document
     from cams.objects.generators import generate
     from cams.objects.goals import parse_goals
@@ -130,24 +133,24 @@ def _perturbed_sequence(category: str, seed: int, frames_per_stage: int = 6):
         stage["frames"] = frames_per_stage
     traj = object_trajectory(obj, parse_goals(document, obj))
     rng = np.random.default_rng(seed)
-    points = []
+    samples = []
     for k, part in enumerate(obj.parts):
-        ids = rng.choice(len(part.vertices), size=60, replace=False)
+        ids = rng.choice(len(part.vertices), size=points, replace=False)
         local = part.vertices[ids]
-        points.append(
+        samples.append(
             np.einsum("tij,nj->tni", traj.part_poses[:, k, :3, :3], local)
             + traj.part_poses[:, k, None, :3, 3]
         )
-    hand = np.concatenate(points, axis=1)
-    hand = hand + rng.normal(scale=0.004, size=hand.shape)
+    hand = np.concatenate(samples, axis=1)
+    hand = hand + rng.normal(scale=jitter, size=hand.shape)
     return obj, hand, traj
 
 
 @pytest.mark.parametrize("category", ["laptop", "bucket", "scissors", "pliers", "kettle"])
 def test_agrees_with_the_reference_implementation(category):
     agree = total = 0
-    for seed in (0, 1):
-        obj, hand, traj = _perturbed_sequence(category, seed)
+    for seed, points, jitter in ((0, 8, 0.006), (1, 8, 0.006), (2, 15, 0.005), (3, 5, 0.008)):
+        obj, hand, traj = _perturbed_sequence(category, seed, points, jitter)
         params = ScoreParams(seed=seed)
         ours = score_sequence(
             obj, hand, traj.part_poses, traj.joint_values, traj.joint_names, params

@@ -283,15 +283,14 @@ def _hinge_columns(
     along = (parent_world - origin) @ axis
     points = origin + np.linspace(along.min(), along.max(), p.hinge_points)[:, None] * axis
     e1, e2 = _perpendicular(axis)
-    forces = np.stack([e1, -e1, e2, -e2])
-    out = np.zeros((6 * parts, p.hinge_points * 4))
-    for i, point in enumerate(points):
-        for j, f in enumerate(forces):
-            col = 4 * i + j
-            out[6 * a : 6 * a + 3, col] = f
-            out[6 * a + 3 : 6 * a + 6, col] = np.cross(point - coms[a], f)
-            out[6 * b : 6 * b + 3, col] = -f
-            out[6 * b + 3 : 6 * b + 6, col] = np.cross(point - coms[b], -f)
+    # Every point carries the four perpendicular directions: the parent feels f, the child -f.
+    forces = np.tile(np.stack([e1, -e1, e2, -e2]), (p.hinge_points, 1))
+    at = np.repeat(points, 4, axis=0)
+    out = np.zeros((6 * parts, len(forces)))
+    out[6 * a : 6 * a + 3] = forces.T
+    out[6 * a + 3 : 6 * a + 6] = np.cross(at - coms[a], forces).T
+    out[6 * b : 6 * b + 3] = -forces.T
+    out[6 * b + 3 : 6 * b + 6] = np.cross(at - coms[b], -forces).T
     return out
 
 
