@@ -6,7 +6,7 @@ import sys
 import typer
 from rich.console import Console
 
-from cams.errors import CamsError
+from cams.errors import CamsError, GoalError
 from cli import geometry, hand, objects, score
 
 #: Printed to stderr; stdout carries results only.
@@ -38,7 +38,10 @@ def main() -> None:
     except (CamsError, FileNotFoundError) as err:
         if os.environ.get("CAMS_DEBUG"):
             raise
-        err_console.print(f"[bold red]Error:[/] {err}", highlight=False)
+        # One line per problem, never re-wrapped: scripts and tests read these sentences.
+        problems = err.problems if isinstance(err, GoalError) else [str(err)]
+        for problem in problems:
+            err_console.print(f"[bold red]Error:[/] {problem}", highlight=False, soft_wrap=True)
         err_console.print("Set CAMS_DEBUG=1 to see the traceback.", style="dim")
         sys.exit(2)
 

@@ -1,14 +1,20 @@
 """``cams object``: look at objects and their goals."""
 
-from pathlib import Path
-from typing import Annotated
+from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import numpy as np
 import typer
 from rich.console import Console
 
 from cams.errors import InvalidInputError
 from cams.objects import CATEGORIES, ArticulatedObject, load_goals, load_object
 from cams.objects.examples import example_goals
+
+if TYPE_CHECKING:
+    from cams.viz import Shape
 
 app = typer.Typer(help="Look at objects and their goals.", no_args_is_help=True)
 out = Console(stderr=True)
@@ -26,6 +32,17 @@ def resolve_object(spec: str) -> ArticulatedObject:
             raise InvalidInputError(f"the seed in {spec!r} must be a non-negative integer")
         return generate(category, int(seed or 0))
     return load_object(spec)
+
+
+def _table(points: np.ndarray) -> Shape:
+    """A light table top at z = 0 under the points, a little larger than their footprint."""
+    from cams.viz import Shape
+
+    lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+    pad = 0.15 * float((hi - lo).max())
+    (x0, y0), (x1, y1) = lo - pad, hi + pad
+    vertices = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+    return Shape(vertices, np.array([[0, 1, 2], [0, 2, 3]]), (0.93, 0.93, 0.9))
 
 
 @app.command()
@@ -54,11 +71,14 @@ def render(
     sequence = load_goals(goals, target) if goals is not None else example_goals(target)
     states = [sequence.start, *(stage.end for stage in sequence.stages)]
     camera = Camera(direction=(-0.8, 1.0, -0.7), up=(0.0, 0.0, 1.0))
+    scenes = [target.world_meshes(s.joints, s.root_pose) for s in states]
+    # One framing for every state, so that motion shows; a table under it all at z = 0.
+    everything = np.concatenate([v for scene in scenes for v, _ in scene])
+    table = _table(everything)
     images = []
-    for state in states:
-        meshes = target.world_meshes(state.joints, state.root_pose)
+    for meshes in scenes:
         shapes = [Shape(v, f, PART_COLORS[k % len(PART_COLORS)]) for k, (v, f) in enumerate(meshes)]
-        images.append(draw(shapes, camera, (size, size)))
+        images.append(draw([table, *shapes], camera, (size, size), fit=everything))
     path = output or Path(f"{target.name or target.category}.png")
     write_png(path, contact_sheet(images, columns=len(images)))
     names = ["start", *(stage.name for stage in sequence.stages)]

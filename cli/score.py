@@ -87,6 +87,6 @@ def score(
     if json_path is not None:
         _write_json(json_path, report)
     for problem in report["errors"]:
-        err.print(f"[bold red]Error:[/] {problem['message']}", highlight=False)
+        err.print(f"[bold red]Error:[/] {problem['message']}", highlight=False, soft_wrap=True)
     if report["errors"]:
         raise typer.Exit(code=2)

@@ -104,3 +104,45 @@ def test_hand_inspect_without_mano_says_where_to_get_it(monkeypatch, capsys):
     code, captured = _run_main(monkeypatch, capsys, ["hand", "inspect", "--model", "mano"])
     assert code == 2
     assert "mano.is.tue.mpg.de" in captured.err and "built-in hand works" in captured.err
+
+
+def test_object_render_writes_one_view_per_state(tmp_path):
+    out = tmp_path / "laptop.png"
+    result = runner.invoke(app, ["object", "render", "laptop:3", "--out", str(out), "--size", "96"])
+    assert result.exit_code == 0, result.output
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width = int.from_bytes(data[16:20], "big")
+    assert width == 3 * 96 + 4 * 6  # start, approach, open, with the sheet's gaps
+
+
+def test_object_render_of_a_fixture_with_a_goal_file(tmp_path):
+    goals = tmp_path / "goals.json"
+    goals.write_text(
+        '{"stages": [{"name": "open", "frames": 5, "end": {"joints": {"lid_hinge": 1.2}}}]}'
+    )
+    urdf = "tests/fixtures/objects/metaworld_laptop/metaworld_laptop.urdf"
+    out = tmp_path / "mw.png"
+    result = runner.invoke(
+        app, ["object", "render", urdf, "--goals", str(goals), "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    assert out.is_file()
+
+
+def test_object_render_bad_input_is_exit_code_2(monkeypatch, capsys, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"stages": [{"name": "x", "frames": 0, "end": {"joints": {"lid": 9}}}]}')
+    code, captured = _run_main(
+        monkeypatch, capsys, ["object", "render", "laptop", "--goals", str(bad)]
+    )
+    assert code == 2
+    assert (
+        "frames must be a positive integer" in captured.err
+        and "unknown joint 'lid'" in captured.err
+    )
+    code, captured = _run_main(monkeypatch, capsys, ["object", "render", "toaster.glb"])
+    assert code == 2 and "no mesh file" in captured.err
+    code, captured = _run_main(monkeypatch, capsys, ["object", "render", "laptop:x"])
+    assert code == 2 and "seed" in captured.err
+    assert not list(tmp_path.glob("*.png"))  # nothing half-written

@@ -54,14 +54,20 @@ def render(
     camera: Camera | None = None,
     size: tuple[int, int] = (480, 480),
     background: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    fit: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Render ``shapes`` to an (H, W, 3) uint8 image (``size`` is width, height)."""
+    """Render ``shapes`` to an (H, W, 3) uint8 image (``size`` is width, height).
+
+    The view is fitted to ``fit`` (N, 3) points when given (so that several images share one
+    framing), else to the shapes.
+    """
     camera = camera or Camera()
     width, height = size
     basis = camera.basis()
     light = -basis[2] * 0.6 + basis[1] * 0.5 - basis[0] * 0.3
     light /= np.linalg.norm(light)
-    everything = np.concatenate([s.vertices for s in shapes]) @ basis.T
+    framed = fit if fit is not None else np.concatenate([s.vertices for s in shapes])
+    everything = np.asarray(framed, dtype=float) @ basis.T
     lo, hi = everything[:, :2].min(0), everything[:, :2].max(0)
     extent = max(float((hi - lo).max()), 1e-9) * (1 + 2 * camera.margin)
     scale = min(width, height) / extent
