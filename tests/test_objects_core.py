@@ -114,8 +114,11 @@ def test_a_single_mesh_file_is_a_resting_rigid_object(tmp_path):
     ("urdf", "error", "match"),
     [
         ("<robot", ModelFileError, "not a valid URDF"),
-        ('<robot name="r"><cams category="laptop"/><link name="a"/></robot>', ModelFileError,
-         "no mesh geometry"),
+        (
+            '<robot name="r"><cams category="laptop"/><link name="a"/></robot>',
+            ModelFileError,
+            "no mesh geometry",
+        ),
         (
             '<robot name="r"><cams category="laptop"/><link name="a"><visual><geometry>'
             '<mesh filename="http://example.com/a.obj"/></geometry></visual></link></robot>',
