@@ -5,7 +5,7 @@ is its only importer. Sign convention everywhere: signed distance is **negative 
 """
 
 from cams.geometry.contact import ContactPatch, ContactProjection
-from cams.geometry.mesh import Mesh, SignMode, num_threads, set_num_threads
+from cams.geometry.mesh import Mesh, SignMode, num_threads, read_mesh_file, set_num_threads
 from cams.geometry.metrics import HandPartFrames
 from cams.geometry.sdf import SignedDistance, signed_distance_torch
 
@@ -17,6 +17,7 @@ __all__ = [
     "SignMode",
     "SignedDistance",
     "num_threads",
+    "read_mesh_file",
     "set_num_threads",
     "signed_distance_torch",
 ]

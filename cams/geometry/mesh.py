@@ -20,7 +20,30 @@ from cams.geometry.sdf import SignedDistance
 if TYPE_CHECKING:
     import trimesh
 
-__all__ = ["Mesh", "SignMode", "num_threads", "set_num_threads"]
+__all__ = ["Mesh", "SignMode", "num_threads", "read_mesh_file", "set_num_threads"]
+
+
+def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(V, 3) float64 vertices and (F, 3) int64 faces of a mesh file, all parts merged, as
+    stored (OBJ, STL, PLY, GLB, OFF: whatever trimesh reads).
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        InvalidMeshError: the file cannot be read or holds no triangles.
+    """
+    import trimesh
+
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
+    try:
+        loaded = trimesh.load(os.fspath(path), force="mesh", process=False)
+    except Exception as err:  # trimesh raises many types for unreadable files
+        raise InvalidMeshError(
+            f"cannot read a triangle mesh from {os.fspath(path)!r}: {err}"
+        ) from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise InvalidMeshError(f"{os.fspath(path)!r} holds no triangles")
+    return np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int64)
 
 
 class SignMode(StrEnum):
@@ -92,17 +115,7 @@ class Mesh:
             FileNotFoundError: no file at ``path``.
             InvalidMeshError: the file holds no triangles, or they are invalid.
         """
-        import trimesh
-
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
-        try:
-            loaded = trimesh.load(os.fspath(path), force="mesh", process=False)
-        except Exception as err:  # trimesh raises many types for unreadable files
-            raise InvalidMeshError(f"cannot read a triangle mesh from {path!r}: {err}") from None
-        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-            raise InvalidMeshError(f"{os.fspath(path)!r} holds no triangles")
-        return cls.from_trimesh(loaded)
+        return cls(*read_mesh_file(path))
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """The cleaned mesh as a :class:`trimesh.Trimesh` (no further processing)."""

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cams.errors import InvalidInputError, ModelFileError
+from cams.geometry.mesh import read_mesh_file
 from cams.objects.model import CATEGORIES, ArticulatedObject, Joint, Part
 
 __all__ = ["load_mesh_object", "load_object", "load_urdf", "write_urdf"]
@@ -32,17 +33,11 @@ def _check_category(category: str) -> str:
 
 
 def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh file's arrays, vertices welded by position (STL soups, OBJ seams)."""
     import trimesh
 
-    if not path.is_file():
-        raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
-    try:
-        mesh = trimesh.load(os.fspath(path), force="mesh", process=False)
-    except Exception as err:  # trimesh raises many types for unreadable files
-        raise ModelFileError(f"cannot read a mesh from {os.fspath(path)!r}: {err}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ModelFileError(f"{os.fspath(path)!r} holds no triangles")
-    mesh.merge_vertices()  # welds STL soups; OBJ seams
+    mesh = trimesh.Trimesh(*read_mesh_file(path), process=False)
+    mesh.merge_vertices()
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from cams.errors import InvalidInputError
+from cams.objects.model import ArticulatedObject, Joint, Part
 
 __all__ = [
     "capsule",
@@ -358,3 +359,40 @@ def flat_part(
 def mirror_y(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The mirror image (y -> -y) of a closed mesh, still outward-oriented."""
     return vertices * (1.0, -1.0, 1.0), faces[:, ::-1].copy()
+
+
+def pivoting_halves(
+    category: str,
+    joint_name: str,
+    x: np.ndarray,
+    y: np.ndarray,
+    field: np.ndarray,
+    thickness: float,
+    gap: float,
+    open_limit: float,
+    name: str = "",
+) -> ArticulatedObject:
+    """Two flat halves stacked on a vertical pivot (scissors, pliers): the lower half is the
+    2D shape ``field < 0`` extruded by ``thickness``, the upper half its mirror image about the
+    x axis, ``gap`` above it; the joint opens them from 0 (closed) to ``open_limit``."""
+    lower = flat_part(x, y, field, thickness)
+    upper = mirror_y(*lower)
+    origin = np.eye(4)
+    origin[2, 3] = thickness + gap
+    joint = Joint(
+        name=joint_name,
+        kind="revolute",
+        parent="lower",
+        child="upper",
+        origin=origin,
+        axis=np.array([0.0, 0.0, 1.0]),
+        lower=0.0,
+        upper=open_limit,
+    )
+    return ArticulatedObject(
+        category=category,
+        parts=(Part("lower", *lower), Part("upper", *upper)),
+        joints=(joint,),
+        root_pose=np.eye(4),
+        name=name,
+    )

@@ -19,7 +19,7 @@ import numpy as np
 
 from cams.objects.generators import _params
 from cams.objects.generators import _shape2d as s2
-from cams.objects.model import ArticulatedObject, Joint, Part
+from cams.objects.model import ArticulatedObject
 
 __all__ = ["GAP", "JOINT", "Params", "build", "sample"]
 
@@ -101,22 +101,4 @@ def build(p: Params, name: str = "") -> ArticulatedObject:
     """The scissors of parameters ``p``, closed, lying flat on z = 0."""
     _params.check(p)
     x, y, field = _half(p)
-    lower = s2.flat_part(x, y, field, p.thickness)
-    upper = s2.mirror_y(*lower)
-    joint = Joint(
-        name=JOINT,
-        kind="revolute",
-        parent="lower",
-        child="upper",
-        origin=_params.transform(translation=(0.0, 0.0, p.thickness + GAP)),
-        axis=np.array([0.0, 0.0, 1.0]),
-        lower=0.0,
-        upper=p.open_limit,
-    )
-    return ArticulatedObject(
-        category="scissors",
-        parts=(Part("lower", *lower), Part("upper", *upper)),
-        joints=(joint,),
-        root_pose=np.eye(4),
-        name=name,
-    )
+    return s2.pivoting_halves("scissors", JOINT, x, y, field, p.thickness, GAP, p.open_limit, name)
