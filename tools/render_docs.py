@@ -24,7 +24,7 @@ import torch
 from cams.hand import create_hand_model
 from cams.hand.anatomy import anatomical_frames, angles_to_axis_angle, fist_angles
 from cams.objects import ArticulatedObject
-from cams.viz import Camera, Shape, contact_sheet, render, write_png
+from cams.viz import Camera, Shape, contact_sheet, render, render_states, write_png
 
 SKIN = (0.87, 0.72, 0.62)
 VIEWS = (
@@ -45,21 +45,13 @@ def hand_sheet() -> np.ndarray:
     return contact_sheet(images, columns=2)
 
 
-PART_COLORS = ((0.55, 0.62, 0.75), (0.85, 0.55, 0.35), (0.5, 0.75, 0.5))
-OBJECT_VIEW = Camera(direction=(-0.8, 1.0, -0.7), up=(0.0, 0.0, 1.0))
-
-
 def object_views(obj: ArticulatedObject, size: int = 260) -> list[np.ndarray]:
     """The object at the start and at the end of its category's example task."""
     from cams.objects.examples import example_goals
 
     goals = example_goals(obj)
-    images = []
-    for state in (goals.start, goals.stages[-1].end):
-        meshes = obj.world_meshes(state.joints, state.root_pose)
-        shapes = [Shape(v, f, PART_COLORS[k % 3]) for k, (v, f) in enumerate(meshes)]
-        images.append(render(shapes, OBJECT_VIEW, (size, size)))
-    return images
+    states = (goals.start, goals.stages[-1].end)
+    return render_states([obj.world_meshes(s.joints, s.root_pose) for s in states], size=size)
 
 
 def category_sheet(category: str) -> np.ndarray:

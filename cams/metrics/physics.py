@@ -2,9 +2,10 @@
 
 All quantities are in the world frame, metres, seconds (frame ``t`` is at ``t / fps``).
 
-**Contacts.** A hand vertex touches a part when it is inside it or within ``contact_distance``
-of its surface (the engine's kernels); the contact point is its closest surface point and ``n``
-the outward normal there.
+**Contacts.** A hand vertex touches a part when it is inside it (by the generalized winding
+number, which stays right on open scans) or within ``contact_distance`` of its surface (the
+engine's kernels); the contact point is its closest surface point and ``n`` the outward normal
+there (the pseudo-normal of the face, edge or vertex it lies on).
 
 **Pen** is the share (%) of hand vertices deeper than ``penetration_depth`` inside a part, over
 all frames and parts (a vertex inside two parts counts twice), also max depth (mm) and the

@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Camera", "Shape", "contact_sheet", "render", "write_png"]
+__all__ = ["Camera", "Shape", "contact_sheet", "render", "render_states", "write_png"]
+
+#: Colours of an object's parts, in order (repeating).
+PART_COLORS = ((0.55, 0.62, 0.75), (0.85, 0.55, 0.35), (0.5, 0.75, 0.5), (0.8, 0.75, 0.4))
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,30 @@ def render(
         for f in np.flatnonzero(keep):
             _fill_triangle(px[tri[f]], py[tri[f]], view[tri[f], 2], colors[f], image, depth)
     return (image * 255 + 0.5).astype(np.uint8)
+
+
+def render_states(
+    scenes: list[list[tuple[np.ndarray, np.ndarray]]],
+    camera: Camera | None = None,
+    size: int = 360,
+) -> list[np.ndarray]:
+    """One image per scene (a list of (vertices, faces) parts), all with the same framing and a
+    light table at z = 0 under everything, so that motion between scenes shows."""
+    camera = camera or Camera(direction=(-0.8, 1.0, -0.7), up=(0.0, 0.0, 1.0))
+    everything = np.concatenate([v for scene in scenes for v, _ in scene])
+    lo, hi = everything[:, :2].min(axis=0), everything[:, :2].max(axis=0)
+    pad = 0.15 * float((hi - lo).max())
+    (x0, y0), (x1, y1) = lo - pad, hi + pad
+    table = Shape(
+        np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]),
+        np.array([[0, 1, 2], [0, 2, 3]]),
+        (0.93, 0.93, 0.9),
+    )
+    images = []
+    for scene in scenes:
+        shapes = [Shape(v, f, PART_COLORS[k % len(PART_COLORS)]) for k, (v, f) in enumerate(scene)]
+        images.append(render([table, *shapes], camera, (size, size), fit=everything))
+    return images
 
 
 def _fill_triangle(
