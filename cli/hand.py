@@ -10,7 +10,7 @@ from rich.table import Table
 
 from cams.geometry import Mesh
 from cams.hand import FINGERS, create_hand_model
-from cams.hand.anatomy import anatomical_frames, angles_to_axis_angle, fist_angles
+from cams.hand.anatomy import fist_pose
 from cli._options import ManoDirOpt, SideOpt
 
 app = typer.Typer(help="Inspect the hand models.", no_args_is_help=True)
@@ -44,11 +44,8 @@ def inspect(
     if png is not None:
         from cams.viz import Camera, Shape, contact_sheet, render, write_png
 
-        frames = anatomical_frames(hand)
-        fist = angles_to_axis_angle(fist_angles(torch.float64)[None], frames, hand.side)
         images = []
-        for fingers in (torch.zeros(1, 45, dtype=torch.float64), fist):
-            pose = torch.cat([torch.zeros(1, 3, dtype=torch.float64), fingers], dim=1)
+        for pose in (torch.zeros(1, 48, dtype=torch.float64), fist_pose(hand)):
             vertices = hand(pose).vertices[0].numpy()
             camera = Camera(direction=(0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0))
             images.append(render([Shape(vertices, hand.faces.numpy())], camera, (360, 360)))

@@ -13,7 +13,7 @@ from cams.hand.anatomy import (
     BoundedHandPose,
     anatomical_frames,
     angles_to_axis_angle,
-    fist_angles,
+    fist_pose,
 )
 from cams.hand.model import FINGER_JOINTS
 
@@ -80,10 +80,7 @@ def test_bending_one_finger_moves_only_that_finger(hand, finger):
 
 
 def test_a_fist_has_no_finger_through_the_palm(hand):
-    pose = angles_to_axis_angle(
-        fist_angles(torch.float64)[None], anatomical_frames(hand), hand.side
-    )
-    out = hand(_pose(hand, pose)).vertices[0].numpy()
+    out = hand(fist_pose(hand)).vertices[0].numpy()
     # The palm does not move in a fist (its vertices follow the wrist), and in the flat hand
     # nothing is in front of it: so the flat hand's solid is the palm's, and a curled finger
     # inside it has passed into the palm. 4 mm allows for skin pressed against skin.

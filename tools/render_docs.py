@@ -3,7 +3,7 @@
     python tools/render_docs.py
 
 docs/builtin_hand.png: the built-in right hand, open (zero pose) and in a fist
-(:func:`cams.hand.anatomy.fist_angles`), each seen from the palm side and in a three-quarter
+(:func:`cams.hand.anatomy.fist_pose`), each seen from the palm side and in a three-quarter
 view from the thumb side; top row open, bottom row fist.
 
 docs/objects_<category>.png: six procedural instances (seeds 0-5) of a category, each at the
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from cams.hand import create_hand_model
-from cams.hand.anatomy import anatomical_frames, angles_to_axis_angle, fist_angles
+from cams.hand.anatomy import fist_pose
 from cams.objects import ArticulatedObject
 from cams.viz import Camera, Shape, contact_sheet, render, render_states, write_png
 
@@ -35,10 +35,8 @@ VIEWS = (
 
 def hand_sheet() -> np.ndarray:
     hand = create_hand_model(dtype=torch.float64)
-    fist = angles_to_axis_angle(fist_angles(torch.float64)[None], anatomical_frames(hand), "right")
     images = []
-    for fingers in (torch.zeros(1, 45, dtype=torch.float64), fist):
-        pose = torch.cat([torch.zeros(1, 3, dtype=torch.float64), fingers], dim=1)
+    for pose in (torch.zeros(1, 48, dtype=torch.float64), fist_pose(hand)):
         vertices = hand(pose).vertices[0].numpy()
         for camera in VIEWS:
             images.append(render([Shape(vertices, hand.faces.numpy(), SKIN)], camera, (400, 400)))

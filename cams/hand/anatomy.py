@@ -18,6 +18,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from cams.errors import InvalidInputError
 from cams.hand.kinematics import axis_angle_to_matrix
 from cams.hand.model import FINGER_JOINTS, HandModel
 
@@ -27,6 +28,7 @@ __all__ = [
     "anatomical_frames",
     "angles_to_axis_angle",
     "fist_angles",
+    "fist_pose",
     "matrix_to_axis_angle",
 ]
 
@@ -154,3 +156,12 @@ def fist_angles(dtype: torch.dtype = torch.float32) -> torch.Tensor:
     finger = ((0.0, 0.0, 80.0), (0.0, 0.0, 85.0), (0.0, 0.0, 40.0))  # MCP, PIP, DIP
     thumb = ((0.0, 0.0, 30.0), (0.0, 0.0, 45.0), (0.0, 0.0, 50.0))  # CMC, MCP, IP
     return torch.tensor((*finger * 4, *thumb), dtype=dtype).deg2rad()
+
+
+def fist_pose(model: HandModel) -> torch.Tensor:
+    """(1, 48) pose of a closed fist for ``model`` (no global rotation), in its dtype."""
+    if model.use_pca:
+        raise InvalidInputError("fist_pose needs a model without PCA (a 48-value pose)")
+    dtype = model.v_template.dtype
+    fingers = angles_to_axis_angle(fist_angles(dtype)[None], anatomical_frames(model), model.side)
+    return torch.cat([torch.zeros(1, 3, dtype=dtype), fingers], dim=1)

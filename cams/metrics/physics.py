@@ -167,8 +167,9 @@ def score_sequence(
     depth = np.stack(contacts.depth)  # (P, T, V)
     pen_percent = 100.0 * float((depth > p.penetration_depth).sum()) / (frames * vertices)
     touching = np.any(np.stack(contacts.mask), axis=(0, 2))
-    mov_frames = _mov(obj, part_poses, contacts, p)
-    art_ids, art_frames = _art(obj, part_poses, contacts, joint_values, joint_names, p)
+    floor = _table_height(obj, part_poses)
+    mov_frames = _mov(obj, part_poses, contacts, floor, p)
+    art_ids, art_frames = _art(obj, part_poses, contacts, floor, joint_values, joint_names, p)
     return SequenceScore(
         pen_percent=pen_percent,
         max_depth_mm=1e3 * float(depth.max(initial=0.0)),
@@ -183,7 +184,7 @@ def score_sequence(
 
 # --------------------------------------------------------------------------- Mov
 def _mov(
-    obj: ArticulatedObject, poses: np.ndarray, contacts: _Contacts, p: ScoreParams
+    obj: ArticulatedObject, poses: np.ndarray, contacts: _Contacts, floor: float, p: ScoreParams
 ) -> np.ndarray:
     frames = poses.shape[0]
     if frames < 3:
@@ -196,7 +197,6 @@ def _mov(
         r = part.vertices - com
         inertia_body.append(np.eye(3) * (r * r).sum() - r.T @ r)
         size.append(float(np.linalg.norm(r, axis=1).mean()))
-    floor = _table_height(obj, poses)
     revolute = [j for j in obj.joints if j.kind == "revolute"]
     names = obj.part_names
     matrices, targets = [], []
@@ -300,6 +300,7 @@ def _art(
     obj: ArticulatedObject,
     poses: np.ndarray,
     contacts: _Contacts,
+    floor: float,
     joint_values: np.ndarray | None,
     joint_names: tuple[str, ...],
     p: ScoreParams,
@@ -315,7 +316,6 @@ def _art(
     )
     names = obj.part_names
     parent, child = names.index(joint.parent), names.index(joint.child)
-    floor = _table_height(obj, poses)
     moving = np.flatnonzero(np.abs(np.diff(q)) > p.moving_angle)
     verdicts = []
     for t in moving:
