@@ -12,6 +12,7 @@ import types
 import numpy as np
 import pytest
 import scipy.sparse
+import smplx
 import torch
 
 from cams.errors import InvalidInputError, ModelFileError, ShapeError
@@ -104,7 +105,6 @@ def write_chumpy_pickle(path, arrays, monkeypatch):
 
 
 def smplx_mano(mano_dir, side, use_pca, ncomps, flat):
-    smplx = pytest.importorskip("smplx")
     return smplx.MANO(
         str(mano_dir),
         is_rhand=side == "right",
