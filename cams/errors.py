@@ -13,6 +13,7 @@ __all__ = [
     "InvalidMeshError",
     "ModelFileError",
     "MotionFileError",
+    "OutputFileError",
     "ShapeError",
 ]
 
@@ -61,3 +62,7 @@ class ShapeError(InvalidInputError):
 
 class DTypeError(CamsError, TypeError):
     """An array has the wrong element type or memory layout."""
+
+
+class OutputFileError(CamsError, OSError):
+    """An output file cannot be written (a folder in the way, no permission, a full disk)."""

@@ -1,0 +1,16 @@
+"""File plumbing shared by every stage: atomic writes, mesh-file reading, restricted unpickling.
+
+Nothing here imports torch or the Rust engine, so reading an OBJ or writing a JSON file stays
+cheap for the CLI and for worker processes.
+"""
+
+from cams.io.atomic import atomic_write, write_bytes_atomic, write_json_atomic, write_text_atomic
+from cams.io.meshfile import read_mesh_file
+
+__all__ = [
+    "atomic_write",
+    "read_mesh_file",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_text_atomic",
+]
