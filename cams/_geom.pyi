@@ -1,4 +1,7 @@
-"""Type stub of the compiled geometry engine. Use :mod:`cams.geometry`, not this module."""
+"""Type stub of the compiled geometry engine. Use :mod:`cams.geometry`, not this module.
+
+No argument has a default: the wrapper passes every threshold (from :mod:`cams.constants`).
+"""
 
 from typing import final
 
@@ -42,8 +45,8 @@ class Mesh:
     def signed_distance(
         self,
         points: npt.NDArray[np.float64],
-        sign: str = "pseudonormal",
-        max_distance: float = ...,
+        sign: str,
+        max_distance: float,
     ) -> tuple[
         npt.NDArray[np.float64],
         npt.NDArray[np.float64],
@@ -55,7 +58,7 @@ class Mesh:
         self,
         positions: npt.NDArray[np.float64],
         normals: npt.NDArray[np.float64],
-        max_angle: float = 45.0,
+        max_angle: float,
     ) -> tuple[
         npt.NDArray[np.float64],
         npt.NDArray[np.float64],
@@ -66,15 +69,16 @@ class Mesh:
         self,
         position: tuple[float, float, float],
         normal: tuple[float, float, float],
-        max_angle: float = 45.0,
+        max_angle: float,
     ) -> tuple[npt.NDArray[np.int64], int] | None: ...
     def hand_part_frames(
         self,
         hand: npt.NDArray[np.float64],
         poses: npt.NDArray[np.float64],
-        axis_origin: tuple[float, float, float] | None = None,
-        axis_direction: tuple[float, float, float] | None = None,
-        penetration_depth: float = 0.005,
-        contact_distance: float = 0.002,
-        sign: str = "pseudonormal",
+        axis_origin: tuple[float, float, float] | None,
+        axis_direction: tuple[float, float, float] | None,
+        penetration_depth: float,
+        contact_distance: float,
+        sign: str,
+        rigid_tolerance: float,
     ) -> dict[str, npt.NDArray[np.generic]]: ...

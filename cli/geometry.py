@@ -4,42 +4,24 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
-from rich.console import Console
-from rich.progress import Progress
-from rich.table import Table
 
-from cams.assets import builtin_meshes
-from cams.geometry import Mesh, num_threads, set_num_threads
 from cli._options import JsonOpt, SeedOpt, ThreadsOpt
 
+if TYPE_CHECKING:
+    import numpy as np
+
+    from cams.geometry import Mesh
+
+# Only typer, the standard library and cli._options at module level: `cams --help` must not
+# pay for numpy, rich tables, the Rust engine or torch. The command imports them when it runs.
 app = typer.Typer(help="Inspect meshes with the geometry engine.", no_args_is_help=True)
-out = Console()
-err = Console(stderr=True)
 
-
-def _sample_points(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarray:
-    """Half uniform in the bounding box grown by 20%, half within 2 cm of the surface."""
-    lo, hi = mesh.bounds
-    pad = 0.2 * float((hi - lo).max())
-    uniform = rng.uniform(lo - pad, hi + pad, size=(count - count // 2, 3))
-    triangles = mesh.vertices[mesh.faces]
-    areas = 0.5 * np.linalg.norm(
-        np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1
-    )
-    picked = triangles[rng.choice(len(triangles), size=count // 2, p=areas / areas.sum())]
-    r = rng.random((count // 2, 2))
-    r[r.sum(axis=1) > 1] = 1 - r[r.sum(axis=1) > 1]
-    on_surface = (
-        picked[:, 0]
-        + r[:, :1] * (picked[:, 1] - picked[:, 0])
-        + r[:, 1:] * (picked[:, 2] - picked[:, 0])
-    )
-    near = on_surface + rng.normal(scale=0.01, size=on_surface.shape)
-    return np.concatenate([uniform, near])
+#: Most query points per mesh (count): a point, its results and the engine's scratch take about
+#: 200 bytes, so this bound keeps one mesh's run near 2 GB (10 billion points asked for 2 TB).
+MAX_POINTS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -63,7 +45,9 @@ class MeshReport:
     winding_points_per_s: float
 
 
-def _inspect(name: str, mesh: Mesh, points: np.ndarray) -> MeshReport:
+def _inspect(name: str, mesh: "Mesh", points: "np.ndarray") -> MeshReport:
+    import numpy as np
+
     distance, rate = {}, {}
     for sign in ("pseudonormal", "winding"):
         start = time.perf_counter()
@@ -98,16 +82,33 @@ def inspect(
             show_default=False,
         ),
     ] = None,
-    points: Annotated[int, typer.Option(help="Query points per mesh.", min=1)] = 100_000,
+    points: Annotated[
+        int,
+        typer.Option(
+            help=f"Query points per mesh (at most {MAX_POINTS:,}).", min=1, max=MAX_POINTS
+        ),
+    ] = 100_000,
     seed: SeedOpt = 0,
     threads: ThreadsOpt = 0,
     as_json: JsonOpt = False,
 ) -> None:
     """Load meshes and print their signed-distance statistics (negative inside).
 
-    Half the query points are uniform in the bounding box grown by 20%, half near the surface.
-    Both sign modes run on the same points; their agreement is a check of the mesh's quality.
+    Half the query points are uniform in the bounding box grown by 20%, half within 2 cm of the
+    surface. Both sign modes run on the same points; their agreement is a check of the mesh's
+    quality.
     """
+    import numpy as np
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from cams.assets import builtin_meshes
+    from cams.geometry import Mesh, num_threads, set_num_threads
+    from cams.geometry.sampling import sample_query_points
+    from cli._console import plain
+
+    out, err = Console(), Console(stderr=True)
     set_num_threads(threads)
     if meshes:
         targets = {str(path): path for path in meshes}
@@ -119,7 +120,8 @@ def inspect(
     with Progress(console=err, transient=True, disable=as_json) as progress:
         task = progress.add_task("signed distance", total=len(loaded))
         for name, mesh in loaded.items():
-            rows.append(_inspect(name, mesh, _sample_points(mesh, points, rng)))
+            query = sample_query_points(mesh.vertices, mesh.faces, points, rng)
+            rows.append(_inspect(name, mesh, query))
             progress.advance(task)
     if as_json:
         report = {"threads": num_threads(), "seed": seed, "meshes": [asdict(r) for r in rows]}
@@ -134,7 +136,7 @@ def inspect(
         table.add_column(column, justify="right")
     for r in rows:
         table.add_row(
-            Path(r.mesh).stem,
+            plain(Path(r.mesh).stem),  # a file name, not markup
             f"{r.faces:,}",
             "yes" if r.closed else "no",
             f"{100 * r.pseudonormal_inside_share:.1f}",

@@ -1,4 +1,4 @@
-"""Shared fixtures: real and generated meshes, query points."""
+"""Shared fixtures: real and generated meshes (query points: cams.geometry.sampling)."""
 
 from functools import cache
 from pathlib import Path
@@ -61,27 +61,6 @@ MESHES = {
     "laptop_hinge": (lambda: laptop_part("hinge"), True),
     "laptop_top": (lambda: laptop_part("top"), False),
 }
-
-
-def query_points(v: np.ndarray, f: np.ndarray, n: int, seed: int) -> np.ndarray:
-    """Half uniform in the bounding box grown by 20%, half within 2 cm of the surface."""
-    rng = np.random.default_rng(seed)
-    lo, hi = v.min(0), v.max(0)
-    pad = 0.2 * (hi - lo).max()
-    uniform = rng.uniform(lo - pad, hi + pad, size=(n - n // 2, 3))
-    tm = trimesh.Trimesh(v, f, process=False)
-    areas = tm.area_faces / tm.area_faces.sum()
-    faces = rng.choice(len(f), size=n // 2, p=areas)
-    r = rng.random((n // 2, 2))
-    flip = r.sum(1) > 1
-    r[flip] = 1 - r[flip]
-    tri = v[f[faces]]
-    on_surface = tri[:, 0] + r[:, :1] * (tri[:, 1] - tri[:, 0]) + r[:, 1:] * (tri[:, 2] - tri[:, 0])
-    offset = rng.normal(size=(n // 2, 3))
-    offset *= (rng.uniform(0, 0.02, size=(n // 2, 1))) / np.linalg.norm(
-        offset, axis=1, keepdims=True
-    )
-    return np.concatenate([uniform, on_surface + offset])
 
 
 @pytest.fixture(params=sorted(MESHES), scope="module")

@@ -78,9 +78,11 @@ def test_the_extension_itself_names_dtype_layout_and_shape_problems():
     with pytest.raises(DTypeError, match="must be a numpy array"):
         _geom.Mesh([[0.0, 0.0, 0.0]], TETRA_F)
     with pytest.raises(ShapeError, match=r"\(N, 3\)"):
-        _geom.Mesh(TETRA_V, TETRA_F).signed_distance(np.zeros((3, 4)))
+        _geom.Mesh(TETRA_V, TETRA_F).signed_distance(np.zeros((3, 4)), "pseudonormal", np.inf)
     with pytest.raises(DTypeError, match="C-contiguous"):
-        _geom.Mesh(TETRA_V, TETRA_F).signed_distance(np.zeros((3, 6))[:, ::2])
+        _geom.Mesh(TETRA_V, TETRA_F).signed_distance(
+            np.zeros((3, 6))[:, ::2], "pseudonormal", np.inf
+        )
 
 
 @pytest.mark.parametrize(

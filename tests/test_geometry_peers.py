@@ -3,14 +3,14 @@
 import igl
 import numpy as np
 import trimesh
-from conftest import query_points
 
 from cams.geometry import Mesh
+from cams.geometry.sampling import sample_query_points
 
 
 def test_unsigned_distance_matches_libigl(named_mesh):
     name, v, f, _ = named_mesh
-    points = query_points(v, f, 10_000, seed=1)
+    points = sample_query_points(v, f, 10_000, seed=1)
     mesh = Mesh(v, f)
     ours = mesh.signed_distance(points)
     ref, _, _, _ = igl.signed_distance(points, v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)
@@ -30,7 +30,7 @@ def test_unsigned_distance_matches_brute_force_with_trimesh_kernel(named_mesh):
     """Every triangle tried with trimesh's own point-triangle kernel (trimesh's
     ``proximity.closest_point`` prunes candidates heuristically and can miss the closest)."""
     name, v, f, _ = named_mesh
-    points = query_points(v, f, 200, seed=2)
+    points = sample_query_points(v, f, 200, seed=2)
     triangles = v[f]
     ref = np.empty(len(points))
     for i, p in enumerate(points):
@@ -44,7 +44,7 @@ def test_sign_agrees_with_libigl_winding_number_on_watertight_meshes(named_mesh)
     name, v, f, watertight = named_mesh
     if not watertight:
         return  # the sign of an open mesh has no single right answer; see the robustness tests
-    points = query_points(v, f, 10_000, seed=3)
+    points = sample_query_points(v, f, 10_000, seed=3)
     mesh = Mesh(v, f)
     inside_ref = igl.winding_number(v, f, points) > 0.5
     for sign in ("pseudonormal", "winding"):
@@ -60,7 +60,7 @@ def test_sign_convention_is_opposite_to_trimesh(named_mesh):
     name, v, f, watertight = named_mesh
     if not watertight:
         return
-    points = query_points(v, f, 300, seed=4)
+    points = sample_query_points(v, f, 300, seed=4)
     tm = trimesh.Trimesh(v, f, process=False)
     theirs = trimesh.proximity.signed_distance(tm, points)
     ours = Mesh(v, f).signed_distance(points).distance
@@ -72,7 +72,7 @@ def test_sign_convention_is_opposite_to_trimesh(named_mesh):
 
 def test_winding_numbers_match_libigl(named_mesh):
     name, v, f, _ = named_mesh
-    points = query_points(v, f, 3_000, seed=5)
+    points = sample_query_points(v, f, 3_000, seed=5)
     ours = Mesh(v, f).winding_number(points)
     ref = igl.winding_number(v, f, points)
     assert np.abs(ours - ref).max() < 0.01, name

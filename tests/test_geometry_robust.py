@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from conftest import query_points, torus, ycb
+from conftest import torus, ycb
 
 from cams.geometry import Mesh
+from cams.geometry.sampling import sample_query_points
 
 
 def _punch_hole(v, f, share, seed):
@@ -31,7 +32,7 @@ MESHES = {"torus": torus, "ycb_pitcher": lambda: ycb("019_pitcher_base")}
 @pytest.mark.parametrize("damage", ["hole_1pct", "flip_1pct"])
 def test_winding_mode_classifies_damaged_meshes_like_the_intact_one(name, damage):
     v, f = MESHES[name]()
-    points = query_points(v, f, 20_000, seed=7)
+    points = sample_query_points(v, f, 20_000, seed=7)
     intact = Mesh(v, f).signed_distance(points).distance < 0
     damaged_faces = (
         _punch_hole(v, f, 0.01, seed=1) if damage == "hole_1pct" else _flip_some(f, 0.01, seed=1)
@@ -49,7 +50,7 @@ def test_winding_mode_handles_overlapping_parts():
     shifted = v + np.array([0.05, 0.0, 0.0])
     both_v = np.concatenate([v, shifted])
     both_f = np.concatenate([f, f + len(v)])
-    points = query_points(both_v, both_f, 20_000, seed=8)
+    points = sample_query_points(both_v, both_f, 20_000, seed=8)
     truth = (Mesh(v, f).signed_distance(points).distance < 0) | (
         Mesh(shifted, f).signed_distance(points).distance < 0
     )

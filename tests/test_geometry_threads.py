@@ -5,15 +5,16 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from conftest import query_points, torus
+from conftest import torus
 
 from cams.geometry import Mesh, num_threads, set_num_threads
+from cams.geometry.sampling import sample_query_points
 
 
 @pytest.fixture(scope="module")
 def ring():
     v, f = torus()
-    return Mesh(v, f), query_points(v, f, 20_000, seed=0)
+    return Mesh(v, f), sample_query_points(v, f, 20_000, seed=0)
 
 
 def test_results_do_not_depend_on_the_thread_count(ring):

@@ -9,6 +9,7 @@ import pytest
 
 from cams.errors import InvalidInputError
 from cams.geometry import Mesh
+from cams.geometry.sampling import sample_surface
 from cams.objects.generators import (
     GENERATORS,
     TASK_JOINT_RANGE,
@@ -32,19 +33,8 @@ def instance(category, seed):
     obj = generate(category, seed)
     meshes = [Mesh(p.vertices, p.faces) for p in obj.parts]
     rng = np.random.default_rng(seed)
-    points = [surface_points(p.vertices, p.faces, 500, rng) for p in obj.parts]
+    points = [sample_surface(p.vertices, p.faces, 500, rng).points for p in obj.parts]
     return obj, meshes, points
-
-
-def surface_points(v, f, n, rng):
-    tri = v[f]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    pick = rng.choice(len(f), size=n, p=area / area.sum())
-    r = rng.random((n, 2))
-    flip = r.sum(1) > 1
-    r[flip] = 1 - r[flip]
-    t = tri[pick]
-    return t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
 
 
 def test_every_category_has_a_generator():

@@ -11,39 +11,24 @@ import numpy.typing as npt
 
 from cams import _geom
 from cams.checks import as_float_array, as_index_array
-from cams.constants import CONTACT_DISTANCE, CONTACT_NORMAL_ANGLE, PENETRATION_DEPTH
-from cams.errors import InvalidInputError, InvalidMeshError
+from cams.constants import (
+    CONTACT_DISTANCE,
+    CONTACT_NORMAL_ANGLE,
+    PENETRATION_DEPTH,
+    ROTATION_TOLERANCE,
+    WINDING_NUMBER_INSIDE,
+)
+from cams.errors import InvalidInputError
 from cams.geometry.contact import ContactPatch, ContactProjection
 from cams.geometry.metrics import HandPartFrames
 from cams.geometry.sdf import SignedDistance
+from cams.geometry.threads import ensure_configured
+from cams.io.meshfile import read_mesh_file
 
 if TYPE_CHECKING:
     import trimesh
 
-__all__ = ["Mesh", "SignMode", "num_threads", "read_mesh_file", "set_num_threads"]
-
-
-def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 3) float64 vertices and (F, 3) int64 faces of a mesh file, all parts merged, as
-    stored (OBJ, STL, PLY, GLB, OFF: whatever trimesh reads).
-
-    Raises:
-        FileNotFoundError: no file at ``path``.
-        InvalidMeshError: the file cannot be read or holds no triangles.
-    """
-    import trimesh
-
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"no mesh file at {os.fspath(path)!r}")
-    try:
-        loaded = trimesh.load(os.fspath(path), force="mesh", process=False)
-    except Exception as err:  # trimesh raises many types for unreadable files
-        raise InvalidMeshError(
-            f"cannot read a triangle mesh from {os.fspath(path)!r}: {err}"
-        ) from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise InvalidMeshError(f"{os.fspath(path)!r} holds no triangles")
-    return np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int64)
+__all__ = ["Mesh", "SignMode"]
 
 
 class SignMode(StrEnum):
@@ -58,21 +43,6 @@ class SignMode(StrEnum):
     WINDING = "winding"
 
 
-def set_num_threads(threads: int) -> None:
-    """Set how many threads the engine's batch queries use (0: back to the default).
-
-    The default is ``$CAMS_NUM_THREADS`` or else the number of cores.
-    """
-    if not isinstance(threads, int) or threads < 0:
-        raise InvalidInputError(f"threads must be an integer >= 0, got {threads!r}")
-    _geom.set_num_threads(threads)
-
-
-def num_threads() -> int:
-    """How many threads the engine's batch queries use."""
-    return _geom.num_threads()
-
-
 class Mesh:
     """An immutable triangle mesh, validated, welded and indexed for queries.
 
@@ -82,6 +52,11 @@ class Mesh:
 
     Convention: metres; faces counter-clockwise seen from outside; signed distance is
     **negative inside**.
+
+    Immutable: the mesh keeps its own copy of the input, and every array it hands out
+    (:attr:`vertices`, :attr:`faces`, the normals...) is read-only, so neither editing the
+    arrays it was built from nor writing into the ones it returns changes what it answers
+    (or what a pickled copy holds).
 
     Args:
         vertices: (V, 3) float, positions.
@@ -94,12 +69,14 @@ class Mesh:
     """
 
     def __init__(self, vertices: npt.ArrayLike, faces: npt.ArrayLike) -> None:
-        v = as_float_array(vertices, ("V", 3), "vertices", finite=False)
-        f = as_index_array(faces, ("F", 3), "faces")
+        ensure_configured()
+        # Copies, owned: the caller's arrays may be edited after this (as_float_array returns
+        # them as they are when they already have the right dtype and layout).
+        v = _read_only(as_float_array(vertices, ("V", 3), "vertices", finite=False).copy())
+        f = _read_only(as_index_array(faces, ("F", 3), "faces").copy())
         self._input = (v, f)
         self._engine = _geom.Mesh(v, f)
-        self._vertices = self._engine.vertices
-        self._faces = self._engine.faces
+        self._arrays: dict[str, np.ndarray] = {}
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -124,42 +101,49 @@ class Mesh:
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
     def __reduce__(self) -> tuple[type[Mesh], tuple[np.ndarray, np.ndarray]]:
-        # Rebuild from the original input so every id stays the same after unpickling.
+        # Rebuild from the (copied) input so every id stays the same after unpickling.
         return (Mesh, self._input)
 
     def __repr__(self) -> str:
         return repr(self._engine)
 
     # -- data ---------------------------------------------------------------------------
+    def _array(self, name: str) -> np.ndarray:
+        """The engine's array ``name``, fetched once, read-only."""
+        array = self._arrays.get(name)
+        if array is None:
+            array = self._arrays[name] = _read_only(getattr(self._engine, name))
+        return array
+
     @property
     def vertices(self) -> np.ndarray:
-        """(V, 3) float64, the welded vertices."""
-        return self._vertices
+        """(V, 3) float64, the welded vertices (read-only)."""
+        return self._array("vertices")
 
     @property
     def faces(self) -> np.ndarray:
-        """(F, 3) int64, the kept faces, indexing :attr:`vertices`."""
-        return self._faces
+        """(F, 3) int64, the kept faces, indexing :attr:`vertices` (read-only)."""
+        return self._array("faces")
 
     @property
     def source_faces(self) -> np.ndarray:
-        """(F,) int64, for each kept face the input face it came from."""
-        return self._engine.source_faces
+        """(F,) int64, for each kept face the input face it came from (read-only)."""
+        return self._array("source_faces")
 
     @property
     def welded_index(self) -> np.ndarray:
-        """(V_in,) int64, for each input vertex the welded vertex it became."""
-        return self._engine.welded_index
+        """(V_in,) int64, for each input vertex the welded vertex it became (read-only)."""
+        return self._array("welded_index")
 
     @property
     def face_normals(self) -> np.ndarray:
-        """(F, 3) float64, unit face normals."""
-        return self._engine.face_normals
+        """(F, 3) float64, unit face normals (read-only)."""
+        return self._array("face_normals")
 
     @property
     def vertex_normals(self) -> np.ndarray:
-        """(V, 3) float64, unit angle-weighted vertex normals."""
-        return self._engine.vertex_normals
+        """(V, 3) float64, unit angle-weighted vertex normals (read-only)."""
+        return self._array("vertex_normals")
 
     @property
     def is_closed(self) -> bool:
@@ -183,8 +167,8 @@ class Mesh:
 
     @property
     def bounds(self) -> np.ndarray:
-        """(2, 3) float64, min and max corners of the bounding box."""
-        return self._engine.bounds
+        """(2, 3) float64, min and max corners of the bounding box (read-only)."""
+        return self._array("bounds")
 
     # -- queries ------------------------------------------------------------------------
     def signed_distance(
@@ -218,7 +202,7 @@ class Mesh:
     ) -> np.ndarray:
         """(N,) bool, whether each point is inside (by the winding number unless told)."""
         if SignMode(_sign(sign)) is SignMode.WINDING:
-            return self.winding_number(points) > 0.5
+            return self.winding_number(points) > WINDING_NUMBER_INSIDE
         return self.signed_distance(points, sign=sign).distance < 0
 
     def project_contact(
@@ -298,7 +282,14 @@ class Mesh:
             origin = tuple(as_float_array(axis[0], (3,), "axis origin"))
             direction = tuple(as_float_array(axis[1], (3,), "axis direction"))
         out = self._engine.hand_part_frames(
-            h, m, origin, direction, float(penetration_depth), float(contact_distance), _sign(sign)
+            h,
+            m,
+            origin,
+            direction,
+            float(penetration_depth),
+            float(contact_distance),
+            _sign(sign),
+            ROTATION_TOLERANCE,
         )
         return HandPartFrames(
             depth=out["depth"],
@@ -309,6 +300,12 @@ class Mesh:
             contact_normals=out["contact_normals"],
             torque=out.get("torque"),
         )
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """``array``, no longer writeable (in place; returned for chaining)."""
+    array.flags.writeable = False
+    return array
 
 
 def _sign(sign: SignMode | str) -> str:

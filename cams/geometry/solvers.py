@@ -9,6 +9,7 @@ import numpy as np
 from cams import _geom
 from cams.checks import as_float_array
 from cams.errors import ShapeError
+from cams.geometry.threads import ensure_configured
 
 __all__ = ["nnls_batch"]
 
@@ -34,5 +35,6 @@ def nnls_batch(
     padded = np.zeros((len(mats), max(int(cols.max(initial=0)), 1), rows))
     for k, a in enumerate(mats):
         padded[k, : a.shape[1]] = a.T  # each problem column-major: one row per column
+    ensure_configured()
     x, residual = _geom.nnls_batch(padded, b, cols)
     return [x[k, : cols[k]] for k in range(len(mats))], residual

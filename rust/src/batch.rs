@@ -3,7 +3,7 @@
 //! Results are struct-of-arrays, row `i` answering query `i`, so the bindings hand them to
 //! numpy without reshuffling.
 
-use crate::error::{check_finite_rows, GeomError};
+use crate::error::{check_finite_rows, try_collect, try_filled, try_with_capacity, GeomError};
 use crate::math::{point, vector, Real, Vector3};
 use crate::mesh::Mesh;
 use crate::parallel::{for_each_in_order, map_indices};
@@ -44,8 +44,10 @@ const NAN3: [Real; 3] = [Real::NAN; 3];
 ///
 /// 10 bits per axis (a 1024^3 grid) is plenty for locality; the 30-bit code and the 32-bit
 /// index pack into one `u64`, so one integer sort does it, ties broken by index.
-#[must_use]
-pub fn spatial_order(points: &[[Real; 3]]) -> Vec<u32> {
+///
+/// # Errors
+/// [`GeomError::OutOfMemory`] when the ordering does not fit in memory.
+pub fn spatial_order(points: &[[Real; 3]]) -> Result<Vec<u32>, GeomError> {
     let (lo, hi) = points
         .iter()
         .fold(([Real::MAX; 3], [Real::MIN; 3]), |(lo, hi), p| {
@@ -58,19 +60,18 @@ pub fn spatial_order(points: &[[Real; 3]]) -> Vec<u32> {
         .map(|k| hi[k] - lo[k])
         .fold(Real::MIN_POSITIVE, Real::max);
     let scale = 1023.0 / extent;
-    let mut keyed: Vec<u64> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
+    let mut keyed = try_collect(
+        "the spatial order",
+        points.iter().enumerate().map(|(i, p)| {
             // In [0, 1023] since lo <= p <= lo + extent; the cast saturates regardless.
             #[allow(clippy::cast_sign_loss)]
             let q = [0, 1, 2].map(|k| ((p[k] - lo[k]) * scale) as u64);
             let code = spread_bits(q[0]) | (spread_bits(q[1]) << 1) | (spread_bits(q[2]) << 2);
             (code << 32) | i as u64
-        })
-        .collect();
+        }),
+    )?;
     keyed.sort_unstable();
-    keyed.into_iter().map(|k| k as u32).collect()
+    try_collect("the spatial order", keyed.into_iter().map(|k| k as u32))
 }
 
 /// Spreads the low 10 bits of `x` so that two zero bits separate each.
@@ -111,18 +112,18 @@ pub fn cos_of_angle_degrees(max_angle_degrees: Real) -> Result<Real, GeomError> 
 /// Unit versions of a batch of directions.
 ///
 /// # Errors
-/// [`GeomError::NonFiniteInput`] or [`GeomError::ZeroDirection`].
+/// [`GeomError::NonFiniteInput`], [`GeomError::ZeroDirection`] or [`GeomError::OutOfMemory`].
 pub fn unit_directions(name: &'static str, rows: &[[Real; 3]]) -> Result<Vec<Vector3>, GeomError> {
     check_finite_rows(name, rows)?;
-    rows.iter()
-        .enumerate()
-        .map(|(index, r)| {
-            vector(*r)
-                .try_normalize(0.0)
-                .filter(|n| n.iter().all(|x| x.is_finite()))
-                .ok_or(GeomError::ZeroDirection { name, index })
-        })
-        .collect()
+    let mut out = try_with_capacity(name, rows.len())?;
+    for (index, r) in rows.iter().enumerate() {
+        let unit = vector(*r)
+            .try_normalize(0.0)
+            .filter(|n| n.iter().all(|x| x.is_finite()))
+            .ok_or(GeomError::ZeroDirection { name, index })?;
+        out.push(unit);
+    }
+    Ok(out)
 }
 
 impl Mesh {
@@ -130,7 +131,8 @@ impl Mesh {
     ///
     /// # Errors
     /// [`GeomError::NonFiniteInput`] for a NaN or inf point, [`GeomError::BadParameter`] for a
-    /// `max_distance` that is not positive.
+    /// `max_distance` that is not positive, [`GeomError::OutOfMemory`] when the results do not
+    /// fit in memory (checked before any query runs).
     pub fn signed_distance_batch(
         &self,
         points: &[[Real; 3]],
@@ -141,13 +143,13 @@ impl Mesh {
         check_max_distance(max_distance)?;
         let n = points.len();
         let mut out = SignedDistanceBatch {
-            distance: vec![0.0; n],
-            closest: vec![NAN3; n],
-            face: vec![-1; n],
-            normal: vec![NAN3; n],
+            distance: try_filled("the distances", n, 0.0)?,
+            closest: try_filled("the closest points", n, NAN3)?,
+            face: try_filled("the faces", n, -1)?,
+            normal: try_filled("the normals", n, NAN3)?,
         };
         for_each_in_order(
-            &spatial_order(points),
+            &spatial_order(points)?,
             |i| self.signed_distance(&point(points[i]), mode, max_distance),
             |i, sd| {
                 out.distance[i] = sd.distance;
@@ -157,19 +159,17 @@ impl Mesh {
                     out.face[i] = i64::from(c.face);
                 }
             },
-        );
+        )?;
         Ok(out)
     }
 
     /// Winding number of every point (fast far-field approximation).
     ///
     /// # Errors
-    /// [`GeomError::NonFiniteInput`] for a NaN or inf point.
+    /// [`GeomError::NonFiniteInput`] for a NaN or inf point, [`GeomError::OutOfMemory`].
     pub fn winding_number_batch(&self, points: &[[Real; 3]]) -> Result<Vec<Real>, GeomError> {
         check_finite_rows("points", points)?;
-        Ok(map_indices(points.len(), |i| {
-            self.winding_number(&point(points[i]))
-        }))
+        map_indices(points.len(), |i| self.winding_number(&point(points[i])))
     }
 
     /// Contact projection of every (position, normal) query: the nearest surface point among
@@ -177,7 +177,8 @@ impl Mesh {
     ///
     /// # Errors
     /// [`GeomError::NonFiniteInput`], [`GeomError::ZeroDirection`],
-    /// [`GeomError::LengthMismatch`] or [`GeomError::BadParameter`].
+    /// [`GeomError::LengthMismatch`], [`GeomError::BadParameter`] or
+    /// [`GeomError::OutOfMemory`].
     pub fn project_contact_batch(
         &self,
         positions: &[[Real; 3]],
@@ -194,15 +195,16 @@ impl Mesh {
         }
         let normals = unit_directions("normals", normals)?;
         let cos_max = cos_of_angle_degrees(max_angle_degrees)?;
-        let rows = map_indices(positions.len(), |i| {
-            self.project_contact(&point(positions[i]), &normals[i], cos_max)
-        });
+        let n = positions.len();
         let mut out = ContactBatch {
-            point: Vec::with_capacity(rows.len()),
-            normal: Vec::with_capacity(rows.len()),
-            face: Vec::with_capacity(rows.len()),
-            distance: Vec::with_capacity(rows.len()),
+            point: try_with_capacity("the contact points", n)?,
+            normal: try_with_capacity("the contact normals", n)?,
+            face: try_with_capacity("the contact faces", n)?,
+            distance: try_with_capacity("the contact distances", n)?,
         };
+        let rows = map_indices(n, |i| {
+            self.project_contact(&point(positions[i]), &normals[i], cos_max)
+        })?;
         for row in rows {
             if let Some(c) = row {
                 out.point.push(c.point.into());

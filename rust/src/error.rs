@@ -87,6 +87,64 @@ pub enum GeomError {
         /// The row count given.
         actual: usize,
     },
+    /// A batch's results do not fit in the memory this process may use.
+    #[error(
+        "not enough memory for {what} of {count} rows ({bytes} bytes); query fewer rows at a time"
+    )]
+    OutOfMemory {
+        /// What was being allocated.
+        what: &'static str,
+        /// How many rows it needed.
+        count: usize,
+        /// How many bytes that is (saturated at `usize::MAX`).
+        bytes: usize,
+    },
+}
+
+/// An empty vector with room for `count` elements, or [`GeomError::OutOfMemory`].
+///
+/// Batch outputs scale with the caller's input, so a failed allocation is an input problem to
+/// report, not a reason to abort the host process (Rust's `Vec::with_capacity` aborts).
+///
+/// # Errors
+/// [`GeomError::OutOfMemory`] when the allocator refuses (or the size overflows `isize`).
+pub fn try_with_capacity<T>(what: &'static str, count: usize) -> Result<Vec<T>, GeomError> {
+    let mut out = Vec::new();
+    match out.try_reserve_exact(count) {
+        Ok(()) => Ok(out),
+        Err(_) => Err(GeomError::OutOfMemory {
+            what,
+            count,
+            bytes: count.saturating_mul(std::mem::size_of::<T>()),
+        }),
+    }
+}
+
+/// `count` copies of `value`, or [`GeomError::OutOfMemory`].
+///
+/// # Errors
+/// As [`try_with_capacity`].
+pub fn try_filled<T: Clone>(
+    what: &'static str,
+    count: usize,
+    value: T,
+) -> Result<Vec<T>, GeomError> {
+    let mut out = try_with_capacity(what, count)?;
+    out.resize(count, value);
+    Ok(out)
+}
+
+/// The items of an exact-size iterator, collected into a fallibly allocated vector.
+///
+/// # Errors
+/// As [`try_with_capacity`].
+pub fn try_collect<T>(
+    what: &'static str,
+    items: impl ExactSizeIterator<Item = T>,
+) -> Result<Vec<T>, GeomError> {
+    let mut out = try_with_capacity(what, items.len())?;
+    out.extend(items);
+    Ok(out)
 }
 
 /// Checks that every row of a batch of 3-vectors is finite.

@@ -7,13 +7,14 @@
 
 use parry3d_f64::bounding_volume::BoundingVolume;
 
-use crate::error::GeomError;
+use crate::error::{try_filled, GeomError};
 use crate::math::{Point3, Pose, Real, Vector3};
 use crate::mesh::Mesh;
 use crate::parallel::map_indices;
 use crate::query::sdf::SignMode;
 
-/// Thresholds of the kernels (metres). Defaults are the paper's.
+/// Thresholds of the kernels (metres). No defaults here: the caller passes every value (the
+/// Python wrapper passes the named constants of `cams/constants.py`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HandPartParams {
     /// A vertex deeper than this inside the part counts as penetrating (paper: 5 mm).
@@ -22,16 +23,6 @@ pub struct HandPartParams {
     pub contact_distance: Real,
     /// How inside is decided.
     pub sign: SignMode,
-}
-
-impl Default for HandPartParams {
-    fn default() -> Self {
-        Self {
-            penetration_depth: 0.005,
-            contact_distance: 0.002,
-            sign: SignMode::PseudoNormal,
-        }
-    }
 }
 
 /// A directed axis in the part's frame (for a revolute joint: its hinge).
@@ -74,7 +65,8 @@ pub struct HandPartFrames {
 ///
 /// # Errors
 /// [`GeomError::LengthMismatch`] when `hand` and `poses` disagree, [`GeomError::NonFiniteInput`]
-/// for NaN or inf points, [`GeomError::BadParameter`] for negative thresholds.
+/// for NaN or inf points, [`GeomError::BadParameter`] for negative thresholds,
+/// [`GeomError::OutOfMemory`] when the per-vertex results do not fit in memory.
 pub fn hand_part_frames(
     mesh: &Mesh,
     hand: &[[Real; 3]],
@@ -104,6 +96,18 @@ pub fn hand_part_frames(
             });
         }
     }
+    let n = hand.len();
+    let mut out = HandPartFrames {
+        frames,
+        vertices,
+        depth: try_filled("the depths", n, 0.0)?,
+        penetrating_share: try_filled("the penetrating shares", frames, 0.0)?,
+        max_depth: try_filled("the maximum depths", frames, 0.0)?,
+        contact: try_filled("the contacts", n, false)?,
+        contact_points: try_filled("the contact points", n, Point3::origin())?,
+        contact_normals: try_filled("the contact normals", n, Vector3::zeros())?,
+        torque: try_filled("the torques", if axis.is_some() { n } else { 0 }, 0.0)?,
+    };
     let reach = mesh.aabb().loosened(params.contact_distance);
     let per_vertex = map_indices(hand.len(), |i| {
         let pose = &poses[i / vertices.max(1)];
@@ -114,22 +118,7 @@ pub fn hand_part_frames(
         let sd = mesh.signed_distance(&local, params.sign, Real::INFINITY);
         let closest = sd.closest?;
         (sd.distance <= params.contact_distance).then_some((sd.distance, closest.point, sd.normal))
-    });
-    let mut out = HandPartFrames {
-        frames,
-        vertices,
-        depth: vec![0.0; hand.len()],
-        penetrating_share: vec![0.0; frames],
-        max_depth: vec![0.0; frames],
-        contact: vec![false; hand.len()],
-        contact_points: vec![Point3::origin(); hand.len()],
-        contact_normals: vec![Vector3::zeros(); hand.len()],
-        torque: if axis.is_some() {
-            vec![0.0; hand.len()]
-        } else {
-            Vec::new()
-        },
-    };
+    })?;
     for (i, hit) in per_vertex.into_iter().enumerate() {
         let Some((distance, local_point, local_normal)) = hit else {
             continue;

@@ -59,7 +59,8 @@ pub fn nnls(a: &[Real], b: &[Real], rows: usize, cols: usize) -> Result<NnlsSolu
 /// of `a[k]` (each `rows x max_cols`, column-major, padded) against `b[k]`.
 ///
 /// # Errors
-/// As [`nnls`], and [`GeomError::BadParameter`] when a column count exceeds `max_cols`.
+/// As [`nnls`], [`GeomError::BadParameter`] when a column count exceeds `max_cols`, and
+/// [`GeomError::OutOfMemory`] when the solutions do not fit in memory.
 pub fn nnls_batch(
     a: &[Real],
     b: &[Real],
@@ -95,13 +96,13 @@ pub fn nnls_batch(
             index,
         });
     }
-    Ok(map_indices(problems, |k| {
+    map_indices(problems, |k| {
         let block = &a[k * rows * max_cols..(k * rows * max_cols + rows * cols[k])];
         solve(
             &DMatrix::from_column_slice(rows, cols[k], block),
             &DVector::from_column_slice(&b[k * rows..(k + 1) * rows]),
         )
-    }))
+    })
 }
 
 fn solve(a: &DMatrix<Real>, b: &DVector<Real>) -> NnlsSolution {

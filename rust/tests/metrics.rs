@@ -5,7 +5,15 @@ mod common;
 use _geom::math::{Point3, Pose, Vector3};
 use _geom::metrics::{hand_part_frames, Axis, HandPartParams};
 use _geom::GeomError;
+use _geom::SignMode;
 use common::cuboid;
+
+/// The paper's thresholds (the values of `cams/constants.py`).
+const PAPER: HandPartParams = HandPartParams {
+    penetration_depth: 0.005,
+    contact_distance: 0.002,
+    sign: SignMode::PseudoNormal,
+};
 
 #[test]
 fn sunk_points_give_their_exact_depths_and_shares() {
@@ -13,15 +21,8 @@ fn sunk_points_give_their_exact_depths_and_shares() {
     let mesh = common::mesh(cuboid([0.5, 0.5, 0.5]));
     let heights = [0.6, 0.501, 0.499, 0.494, 0.49, 0.3];
     let hand: Vec<[f64; 3]> = heights.iter().map(|&z| [0.1, -0.1, z]).collect();
-    let out = hand_part_frames(
-        &mesh,
-        &hand,
-        hand.len(),
-        &[Pose::identity()],
-        None,
-        &HandPartParams::default(),
-    )
-    .unwrap();
+    let out =
+        hand_part_frames(&mesh, &hand, hand.len(), &[Pose::identity()], None, &PAPER).unwrap();
     let depths: Vec<f64> = heights.iter().map(|z| (0.5 - z).max(0.0)).collect();
     for (got, want) in out.depth.iter().zip(&depths) {
         assert!((got - want).abs() < 1e-12);
@@ -40,7 +41,7 @@ fn a_moving_part_is_tested_in_its_own_frame() {
         Pose::translation(0.0, 0.0, 1.0),
         Pose::translation(10.0, 0.0, 0.0),
     ];
-    let out = hand_part_frames(&mesh, &hand, 1, &poses, None, &HandPartParams::default()).unwrap();
+    let out = hand_part_frames(&mesh, &hand, 1, &poses, None, &PAPER).unwrap();
     assert!((out.depth[0] - 0.01).abs() < 1e-12 && (out.depth[1] - 0.01).abs() < 1e-12);
     // Contact points come back in the world frame.
     assert!((out.contact_points[0] - Point3::new(0.0, 0.0, 1.5)).norm() < 1e-12);
@@ -60,15 +61,7 @@ fn torque_of_a_push_at_the_front_edge_of_a_lid() {
     // A fingertip touching the underside (normal -z) at the front, y = 0.28: pushing up (+z)
     // gives torque (r x f) . x = (0.28 y) x (+z) . x = +0.28.
     let hand = vec![[0.0, 0.28, -0.011], [0.0, 0.28, 0.0105]];
-    let out = hand_part_frames(
-        &mesh,
-        &hand,
-        2,
-        &[Pose::identity()],
-        Some(&axis),
-        &HandPartParams::default(),
-    )
-    .unwrap();
+    let out = hand_part_frames(&mesh, &hand, 2, &[Pose::identity()], Some(&axis), &PAPER).unwrap();
     assert!((out.torque[0] - 0.28).abs() < 1e-9, "{}", out.torque[0]);
     // Pushing down on the top at the same place turns the other way, with the lever arm's
     // offset in z adding no torque about x.
@@ -78,7 +71,7 @@ fn torque_of_a_push_at_the_front_edge_of_a_lid() {
 #[test]
 fn mismatched_lengths_and_nan_are_refused() {
     let mesh = common::mesh(cuboid([0.5, 0.5, 0.5]));
-    let params = HandPartParams::default();
+    let params = PAPER;
     let err =
         hand_part_frames(&mesh, &[[0.0; 3]; 3], 2, &[Pose::identity()], None, &params).unwrap_err();
     assert!(matches!(

@@ -1,5 +1,6 @@
 //! The one mapping from engine errors to Python exceptions (the classes of `cams.errors`).
 
+use pyo3::exceptions::PyMemoryError;
 use pyo3::import_exception;
 use pyo3::PyErr;
 
@@ -24,6 +25,8 @@ impl From<GeomError> for PyErr {
             | GeomError::ZeroDirection { .. }
             | GeomError::NotRigid { .. }
             | GeomError::BadParameter { .. } => InvalidInputError::new_err(message),
+            // Python's own class: callers catch it as they would a failed numpy allocation.
+            GeomError::OutOfMemory { .. } => PyMemoryError::new_err(message),
         }
     }
 }

@@ -9,14 +9,11 @@ use pyo3::types::PyDict;
 use super::arrays::{as_rows, rows3_to_py, vec_to_py, Rows};
 use super::errors::InvalidInputError;
 use crate::batch::{cos_of_angle_degrees, unit_directions};
-use crate::error::GeomError;
+use crate::error::{try_collect, GeomError};
 use crate::math::{point, pose_from_matrix, Pose};
 use crate::metrics::{hand_part_frames, Axis, HandPartParams};
 use crate::query::sdf::SignMode;
 use crate::Mesh;
-
-/// Tolerance on a pose's rotation block being orthonormal.
-const RIGID_TOLERANCE: f64 = 1e-6;
 
 fn sign_mode(sign: &str) -> PyResult<SignMode> {
     match sign {
@@ -164,7 +161,8 @@ impl PyMesh {
     }
 
     /// Signed distance (negative inside): (distance (N,), closest (N,3), face (N,), normal (N,3)).
-    #[pyo3(signature = (points, sign = "pseudonormal", max_distance = f64::INFINITY))]
+    ///
+    /// No argument has a default: `cams.geometry` passes every value.
     #[allow(clippy::type_complexity)]
     fn signed_distance<'py>(
         &self,
@@ -207,7 +205,6 @@ impl PyMesh {
     }
 
     /// Contact projection: (point (N,3), normal (N,3), face (N,), distance (N,)).
-    #[pyo3(signature = (positions, normals, max_angle = 45.0))]
     #[allow(clippy::type_complexity)]
     fn project_contact<'py>(
         &self,
@@ -235,7 +232,6 @@ impl PyMesh {
     }
 
     /// The contact patch of one query, or None: (vertex ids (K,), nearest vertex id).
-    #[pyo3(signature = (position, normal, max_angle = 45.0))]
     fn contact_patch<'py>(
         &self,
         py: Python<'py>,
@@ -255,8 +251,8 @@ impl PyMesh {
     }
 
     /// Per-frame penetration, contact and torque kernels; returns a dict of arrays.
-    #[pyo3(signature = (hand, poses, axis_origin = None, axis_direction = None,
-                        penetration_depth = 0.005, contact_distance = 0.002, sign = "pseudonormal"))]
+    ///
+    /// `rigid_tolerance` bounds how far each pose's rotation block may be from orthonormal.
     #[allow(clippy::too_many_arguments)]
     fn hand_part_frames<'py>(
         &self,
@@ -268,6 +264,7 @@ impl PyMesh {
         penetration_depth: f64,
         contact_distance: f64,
         sign: &str,
+        rigid_tolerance: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let params = HandPartParams {
             penetration_depth,
@@ -287,7 +284,7 @@ impl PyMesh {
             .iter()
             .enumerate()
             .map(|(index, mat)| {
-                pose_from_matrix(mat, RIGID_TOLERANCE).ok_or(GeomError::NotRigid {
+                pose_from_matrix(mat, rigid_tolerance).ok_or(GeomError::NotRigid {
                     name: "poses",
                     index,
                 })
@@ -328,14 +325,16 @@ impl PyMesh {
             "contact",
             vec_to_py(py, out.contact).reshape([frames, vertices])?,
         )?;
-        dict.set_item(
-            "contact_points",
-            reshape3(out.contact_points.iter().map(|p| p.coords.into()).collect())?,
+        let contact_points = try_collect(
+            "the contact points",
+            out.contact_points.iter().map(|p| p.coords.into()),
         )?;
-        dict.set_item(
-            "contact_normals",
-            reshape3(out.contact_normals.iter().map(|n| (*n).into()).collect())?,
+        dict.set_item("contact_points", reshape3(contact_points)?)?;
+        let contact_normals = try_collect(
+            "the contact normals",
+            out.contact_normals.iter().map(|n| (*n).into()),
         )?;
+        dict.set_item("contact_normals", reshape3(contact_normals)?)?;
         if axis.is_some() {
             dict.set_item(
                 "torque",

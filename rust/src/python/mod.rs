@@ -11,7 +11,8 @@ mod mesh;
 
 use pyo3::prelude::*;
 
-/// Sets how many threads batch queries use (0: back to the default).
+/// Sets how many threads batch queries use (0: one per core). `cams.geometry` checks the count
+/// against its cap before calling this.
 #[pyfunction]
 fn set_num_threads(threads: usize) {
     crate::parallel::set_num_threads(threads);
@@ -61,8 +62,8 @@ fn nnls_batch<'py>(
     let (a_flat, b_flat) = (a.flat()?, b.flat()?);
     let solutions =
         py.detach(|| crate::nnls::nnls_batch(a_flat, b_flat, &counts, rows, max_cols))?;
-    let mut x = vec![0.0; problems * max_cols];
-    let mut residual = Vec::with_capacity(problems);
+    let mut x = crate::error::try_filled("the solutions", problems * max_cols, 0.0)?;
+    let mut residual = crate::error::try_with_capacity("the residuals", problems)?;
     for (k, s) in solutions.into_iter().enumerate() {
         x[k * max_cols..k * max_cols + s.x.len()].copy_from_slice(&s.x);
         residual.push(s.residual);
