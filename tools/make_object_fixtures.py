@@ -63,8 +63,9 @@ import numpy.typing as npt
 import trimesh
 
 from cams.geometry import Mesh
-from cams.objects.model import ArticulatedObject, Joint, Part, axis_angle_matrix
+from cams.objects.model import ArticulatedObject, Joint, Part
 from cams.objects.urdf import write_urdf
+from cams.rotations import axis_angle_to_matrix
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -271,7 +272,7 @@ def mujoco_euler(angles: F64, sequence: str = "xyz") -> F64:
     rotation = np.eye(3)
     for axis_name, angle in zip(sequence, angles, strict=True):
         axis = np.eye(3)["xyz".index(axis_name.lower())]
-        step = axis_angle_matrix(axis, float(angle))
+        step = axis_angle_to_matrix(axis * float(angle))
         rotation = rotation @ step if axis_name.islower() else step @ rotation
     return rotation
 
@@ -390,7 +391,7 @@ def build_laptop(wheel: Path) -> Fixture:
     # CAMS counts the opening angle from closed: value v is MuJoCo's q = 1.57 - v, i.e. the
     # joint frame is the lid frame at q = 1.57 and the axis is reversed.
     origin = np.eye(4)
-    origin[:3, :3] = axis_angle_matrix(axis, upper)
+    origin[:3, :3] = axis_angle_to_matrix(axis * upper)
     origin[:3, 3] = hinge_at
     base = Part("base", *body_mesh(base_body))
     lid = Part("lid", *body_mesh(lid_body))

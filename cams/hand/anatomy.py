@@ -19,8 +19,8 @@ import torch
 from torch import nn
 
 from cams.errors import InvalidInputError
-from cams.hand.kinematics import axis_angle_to_matrix
 from cams.hand.model import FINGER_JOINTS, HandModel
+from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
 __all__ = [
     "JOINT_LIMITS_DEG",
@@ -29,7 +29,6 @@ __all__ = [
     "angles_to_axis_angle",
     "fist_angles",
     "fist_pose",
-    "matrix_to_axis_angle",
 ]
 
 #: (twist, spread, bend) limits in degrees of the 15 finger joints, MANO order 1..15 (KailinLi's
@@ -93,35 +92,6 @@ def angles_to_axis_angle(angles: torch.Tensor, frames: torch.Tensor, side: str) 
     )
     rotation = frames @ local @ frames.transpose(-1, -2)
     return matrix_to_axis_angle(rotation).reshape(angles.shape[0], 45)
-
-
-def matrix_to_axis_angle(rotation: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) rotations -> (..., 3) axis-angle, through a unit quaternion (angle <= pi)."""
-    m = rotation
-    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
-    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    # Row k is 4 q_k (w, x, y, z); take the row whose q_k is largest (Shepperd), for stability.
-    rows = torch.stack(
-        [
-            torch.stack([1 + m00 + m11 + m22, m21 - m12, m02 - m20, m10 - m01], dim=-1),
-            torch.stack([m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20], dim=-1),
-            torch.stack([m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21], dim=-1),
-            torch.stack([m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22], dim=-1),
-        ],
-        dim=-2,
-    )
-    best = torch.diagonal(rows, dim1=-2, dim2=-1).argmax(dim=-1)
-    row = rows.gather(-2, best[..., None, None].expand(*best.shape, 1, 4))[..., 0, :]
-    quat = row / row.norm(dim=-1, keepdim=True)
-    quat = torch.where(quat[..., :1] < 0, -quat, quat)  # w >= 0: angle in [0, pi]
-    w, v = quat[..., 0], quat[..., 1:]
-    sin_half = v.norm(dim=-1)
-    angle = 2.0 * torch.atan2(sin_half, w)
-    small = sin_half < 1e-8
-    # angle / sin(angle / 2) -> 2 / w as the angle -> 0.
-    scale = torch.where(small, 2.0 / w.clamp_min(1e-12), angle / torch.where(small, 1.0, sin_half))
-    return v * scale[..., None]
 
 
 class BoundedHandPose(nn.Module):

@@ -1,7 +1,8 @@
-"""Pure tensor kernels of a skinned hand: rotations, blend shapes, forward kinematics, LBS.
+"""Pure tensor kernels of a skinned hand: blend shapes, forward kinematics, LBS.
 
 Stateless functions on batched tensors (SMPL-style linear blend skinning, as in MANO), so the
-same code drives MANO and the built-in hand. Nothing here knows a vertex count.
+same code drives MANO and the built-in hand. Nothing here knows a vertex count. Rotations
+(axis-angle to matrix and back) live in :mod:`cams.rotations`.
 
 Convention: axis-angle vectors in radians, in the rest frame's axes (MANO's joints have no local
 orientation at rest); positions in metres.
@@ -10,31 +11,10 @@ orientation at rest); positions in metres.
 import torch
 
 __all__ = [
-    "axis_angle_to_matrix",
     "blend_shapes",
     "linear_blend_skinning",
     "rigid_transforms",
 ]
-
-
-def axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
-    """Rodrigues' formula: (..., 3) axis-angle -> (..., 3, 3) rotation matrices.
-
-    Differentiable everywhere, including at zero (the series terms keep the gradient finite).
-    """
-    angle2 = (axis_angle * axis_angle).sum(dim=-1, keepdim=True)
-    small = angle2 < 1e-12
-    safe2 = torch.where(small, torch.ones_like(angle2), angle2)
-    angle = safe2.sqrt()
-    # sin(t)/t and (1 - cos t)/t^2, with their Taylor series near t = 0.
-    a = torch.where(small, 1.0 - angle2 / 6.0, torch.sin(angle) / angle)
-    b = torch.where(small, 0.5 - angle2 / 24.0, (1.0 - torch.cos(angle)) / safe2)
-    x, y, z = axis_angle.unbind(dim=-1)
-    zero = torch.zeros_like(x)
-    k = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1)
-    k = k.reshape(*axis_angle.shape[:-1], 3, 3)
-    eye = torch.eye(3, dtype=axis_angle.dtype, device=axis_angle.device)
-    return eye + a[..., None] * k + b[..., None] * (k @ k)
 
 
 def blend_shapes(coefficients: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ import numpy as np
 
 from cams.errors import InvalidInputError
 
-__all__ = ["check", "param", "ranges", "transform", "uniform"]
+__all__ = ["check", "param", "ranges", "uniform"]
 
 
 def param(lower: float, upper: float, unit: str, doc: str) -> Any:
@@ -37,12 +37,3 @@ def check(params: object) -> None:
                 f"{type(params).__name__}.{f.name} must lie in [{lo}, {hi}] "
                 f"{f.metadata['unit']}, got {value!r}"
             )
-
-
-def transform(rotation: np.ndarray | None = None, translation: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
-    """(4, 4) rigid transform."""
-    pose = np.eye(4)
-    if rotation is not None:
-        pose[:3, :3] = rotation
-    pose[:3, 3] = translation
-    return pose

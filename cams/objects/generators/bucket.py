@@ -31,7 +31,8 @@ from cams.objects.generators._mesh import (
     revolve,
     tube_rings,
 )
-from cams.objects.model import ArticulatedObject, Joint, Part, axis_angle_matrix
+from cams.objects.model import ArticulatedObject, Joint, Part
+from cams.rotations import axis_angle_to_matrix, compose_pose
 
 __all__ = ["JOINT", "Params", "build", "sample"]
 
@@ -213,9 +214,7 @@ def build(p: Params, name: str = "") -> ArticulatedObject:
     rest = _rest_angle(p, filled, pivot_z)
     if rest < np.pi / 2:
         raise InvalidInputError(f"the handle of {p} cannot swing down past horizontal")
-    origin = _params.transform(
-        axis_angle_matrix(np.array([1.0, 0.0, 0.0]), rest), (0.0, 0.0, pivot_z)
-    )
+    origin = compose_pose(axis_angle_to_matrix(np.array([rest, 0.0, 0.0])), (0.0, 0.0, pivot_z))
     joint = Joint(
         name=JOINT,
         kind="revolute",

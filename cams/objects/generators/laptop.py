@@ -21,6 +21,7 @@ import numpy as np
 from cams.objects.generators import _params
 from cams.objects.generators._mesh import loft
 from cams.objects.model import ArticulatedObject, Joint, Part
+from cams.rotations import compose_pose
 
 __all__ = ["JOINT", "LID_GAP", "Params", "build", "sample"]
 
@@ -119,7 +120,7 @@ def build(p: Params, name: str = "") -> ArticulatedObject:
         kind="revolute",
         parent="base",
         child="lid",
-        origin=_params.transform(translation=(0.0, hinge_y, hinge_z)),
+        origin=compose_pose(np.eye(3), (0.0, hinge_y, hinge_z)),
         axis=np.array([-1.0, 0.0, 0.0]),
         lower=0.0,
         upper=p.open_limit,
