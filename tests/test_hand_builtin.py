@@ -1,11 +1,13 @@
 """The built-in CC0 hand, the anatomical parameterisation, and properties of the hand layer."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 import trimesh
 
-from cams.errors import InvalidInputError
+from cams.errors import InvalidInputError, ModelFileError
 from cams.geometry import Mesh
 from cams.hand import FINGERS, JOINT_NAMES_21, builtin_hand_arrays, create_hand_model
 from cams.hand.anatomy import (
@@ -189,3 +191,21 @@ def test_cuda_matches_cpu():
     a = cpu(pose, wrist).vertices
     b = gpu(pose.cuda(), wrist.cuda()).vertices
     torch.testing.assert_close(b.cpu(), a, atol=1e-10, rtol=0)
+
+
+def test_the_builtin_hand_is_named_by_its_identifier():
+    for side in ("right", "left"):
+        arrays = builtin_hand_arrays(side)
+        assert (arrays.name, arrays.label) == ("builtin", "built-in")
+    hand = create_hand_model()
+    assert (hand.name, hand.label) == ("builtin", "built-in")
+
+
+def test_hand_arrays_refuse_nan_and_name_the_array():
+    arrays = builtin_hand_arrays("right")
+    with pytest.raises(ModelFileError, match="built-in array 'hands_mean' holds NaN"):
+        replace(arrays, hands_mean=np.full(45, np.nan))
+    with pytest.raises(ModelFileError, match="built-in array 'vertex_finger' has shape"):
+        replace(arrays, vertex_finger=arrays.vertex_finger[:-1])
+    with pytest.raises(ModelFileError, match="side must be 'right' or 'left'"):
+        replace(arrays, side="up")

@@ -14,6 +14,7 @@ from cams.errors import InvalidInputError
 from cams.hand.builtin import builtin_hand_arrays
 from cams.hand.model import FINGERS, JOINT_NAMES_16, JOINT_NAMES_21, HandModel, HandOutput
 from cams.hand.model_file import (
+    HAND_MODEL_LABELS,
     MANO_ENV_VAR,
     HandArrays,
     find_mano_file,
@@ -23,6 +24,7 @@ from cams.hand.model_file import (
 
 __all__ = [
     "FINGERS",
+    "HAND_MODEL_LABELS",
     "JOINT_NAMES_16",
     "JOINT_NAMES_21",
     "MANO_ENV_VAR",

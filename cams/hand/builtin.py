@@ -38,7 +38,7 @@ def _right_hand() -> HandArrays:
     root = asset["joints"][0]
     joints = len(asset["parents"])
     return HandArrays(
-        name="built-in",
+        name="builtin",
         side="right",
         v_template=v,
         faces=asset["faces"],

@@ -18,13 +18,9 @@ from torch import nn
 
 from cams.checks import check_shape
 from cams.errors import InvalidInputError
-from cams.hand.kinematics import (
-    axis_angle_to_matrix,
-    blend_shapes,
-    linear_blend_skinning,
-    rigid_transforms,
-)
+from cams.hand.kinematics import blend_shapes, linear_blend_skinning, rigid_transforms
 from cams.hand.model_file import HandArrays
+from cams.rotations import axis_angle_to_matrix
 
 __all__ = [
     "FINGERS",
@@ -119,7 +115,8 @@ class HandModel(nn.Module):
         super().__init__()
         if use_pca and not 1 <= num_pca_comps <= 45:
             raise InvalidInputError(f"num_pca_comps must be 1..45, got {num_pca_comps}")
-        self.name = arrays.name
+        self.name = arrays.name  # "builtin" or "mano", as motion files and --model name it
+        self.label = arrays.label  # "built-in" or "MANO", for messages
         self.side = arrays.side
         self.flat_hand_mean = flat_hand_mean
         self.use_pca = use_pca
