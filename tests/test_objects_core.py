@@ -104,7 +104,7 @@ def test_normalization_is_exactly_invertible(three_part):
 def test_a_single_mesh_file_is_a_resting_rigid_object(tmp_path):
     path = tmp_path / "thing.ply"
     trimesh.creation.icosphere(radius=0.05).export(path)
-    obj = load_object(path)
+    obj = load_object(path, category="kettle")
     assert obj.category == "kettle" and len(obj.parts) == 1 and not obj.joints
     ((v, _),) = obj.world_meshes()
     assert v[:, 2].min() == pytest.approx(0, abs=1e-12)
@@ -177,7 +177,7 @@ def _goals(**changes):
 
 def test_a_goal_file_round_trips(three_part, tmp_path):
     goals = parse_goals(_goals(), three_part)
-    assert goals.total_frames == 46 and list(goals.boundaries) == [0, 10, 30, 45]
+    assert goals.total_frames == 46 and list(goals.stage_boundaries) == [0, 10, 30, 45]
     assert goals.stages[2].end.joints == {"hinge": 1.5, "flap": 0.8}  # inherited + set
     write_goals(goals, tmp_path / "g.json")
     again = load_goals(tmp_path / "g.json", three_part)
@@ -261,12 +261,12 @@ def test_the_trajectory_hits_every_goal_and_eases(three_part):
     traj = object_trajectory(three_part, goals)
     assert traj.frames == goals.total_frames and traj.part_poses.shape == (46, 3, 4, 4)
     states = [goals.start, *(s.end for s in goals.stages)]
-    for frame, state in zip(goals.boundaries, states, strict=True):
+    for frame, state in zip(goals.stage_boundaries, states, strict=True):
         np.testing.assert_array_equal(
             traj.part_poses[frame], three_part.part_poses(state.joints, state.root_pose)
         )
     for k in range(len(goals.stages)):
-        lo, hi = goals.boundaries[k], goals.boundaries[k + 1]
+        lo, hi = goals.stage_boundaries[k], goals.stage_boundaries[k + 1]
         for j in range(traj.joint_values.shape[1]):
             segment = traj.joint_values[lo : hi + 1, j]
             steps = np.diff(segment)
@@ -280,7 +280,7 @@ def test_the_trajectory_hits_every_goal_and_eases(three_part):
     np.testing.assert_allclose(np.swapaxes(rotations, -1, -2) @ rotations, eye, atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(rotations), 1.0, atol=1e-12)
     # The root's rotation follows the geodesic: its angle to the start grows monotonically.
-    lo, hi = goals.boundaries[1], goals.boundaries[2]
+    lo, hi = goals.stage_boundaries[1], goals.stage_boundaries[2]
     r0 = traj.root_poses[lo, :3, :3]
     angles = [
         np.linalg.norm(Rotation.from_matrix(r0.T @ r[:3, :3]).as_rotvec())

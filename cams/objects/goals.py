@@ -19,6 +19,10 @@ or relative to the previous state, ``{"offset": {"position": [dx, dy, dz], "axis
 stays as it was. The paper's raw form is accepted too: instead
 of states, ``"part_poses"`` holds, for the start and each stage end, one 6D pose per part
 (``[rx, ry, rz, tx, ty, tz]``: axis-angle then translation), which must respect the joints.
+
+Every key is checked: an unknown or misspelt one (``"positon"``, URDF's ``"xyz"``/``"rpy"``) is
+an error, never ignored. A file holds at most :data:`~cams.constants.MAX_GOAL_STAGES` stages and
+:data:`~cams.constants.MAX_GOAL_FRAMES` frames in all.
 """
 
 from __future__ import annotations
@@ -27,13 +31,21 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from cams.constants import (
+    GOAL_JOINT_LIMIT_TOLERANCE,
+    MAX_GOAL_FRAMES,
+    MAX_GOAL_STAGES,
+    PART_POSE_JOINT_TOLERANCE,
+    PART_POSE_LIMIT_TOLERANCE,
+)
 from cams.errors import GoalError
-from cams.objects.model import ArticulatedObject, axis_angle_matrix
+from cams.io.atomic import write_json_atomic
+from cams.objects.model import ArticulatedObject
+from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle, pose_from_axis_angle
 
 __all__ = [
     "FORMAT",
@@ -43,30 +55,17 @@ __all__ = [
     "State",
     "load_goals",
     "parse_goals",
-    "pose_from_axis_angle",
     "write_goals",
 ]
 
 FORMAT = "cams-goals"
 VERSION = 1
 
-#: How far a part pose may stray from its joint's constraint (metres, and radians).
-JOINT_CONSTRAINT_TOLERANCE = 1e-4
-
-
-def pose_from_axis_angle(axis_angle: Any, position: Any) -> np.ndarray:
-    """(4, 4) rigid pose from an axis-angle rotation and a position."""
-    rotvec = np.asarray(axis_angle, dtype=np.float64)
-    angle = float(np.linalg.norm(rotvec))
-    pose = np.eye(4)
-    if angle > 0:
-        pose[:3, :3] = axis_angle_matrix(rotvec / angle, angle)
-    pose[:3, 3] = np.asarray(position, dtype=np.float64)
-    return pose
-
-
-def _axis_angle_of(rotation: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(rotation).as_rotvec()
+#: The keys each part of a goal document may hold.
+_TOP_KEYS = ("format", "version", "category", "task", "start", "stages", "part_poses")
+_STAGE_KEYS = ("name", "frames", "end")
+_STATE_KEYS = ("joints", "root_pose")
+_POSE_KEYS = ("position", "axis_angle")
 
 
 @dataclass(frozen=True)
@@ -81,7 +80,7 @@ class State:
             "joints": {k: float(v) for k, v in self.joints.items()},
             "root_pose": {
                 "position": self.root_pose[:3, 3].tolist(),
-                "axis_angle": _axis_angle_of(self.root_pose[:3, :3]).tolist(),
+                "axis_angle": matrix_to_axis_angle(self.root_pose[:3, :3]).tolist(),
             },
         }
 
@@ -109,8 +108,8 @@ class GoalSequence:
         return 1 + sum(s.frames for s in self.stages)
 
     @property
-    def boundaries(self) -> np.ndarray:
-        """(S + 1,) frame at which each stage starts, then the last frame."""
+    def stage_boundaries(self) -> np.ndarray:
+        """(S + 1,) frame at which each stage starts, then the last frame (as in motion files)."""
         return np.concatenate([[0], np.cumsum([s.frames for s in self.stages])]).astype(np.int64)
 
     def to_json(self) -> dict[str, Any]:
@@ -133,65 +132,122 @@ def load_goals(path: str | os.PathLike[str], obj: ArticulatedObject) -> GoalSequ
         GoalError: malformed JSON or any problem with the goals (all of them listed).
     """
     path = Path(path)
-    if not path.is_file():
+    if not os.path.isfile(path):  # False, not an error, for a name the file system refuses
         raise FileNotFoundError(f"no goal file at {os.fspath(path)!r}")
+    where = repr(os.fspath(path))
     try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise GoalError([f"{os.fspath(path)!r} is not valid JSON: {err}"]) from None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:  # JSONDecodeError, and too-long integers
+        raise GoalError([f"{where} is not valid JSON: {err}"]) from None
+    except RecursionError:
+        raise GoalError([f"{where} is nested too deeply to be a goal file"]) from None
+    except OSError as err:
+        raise GoalError([f"cannot read {where}: {err.strerror or err}"]) from None
     return parse_goals(data, obj)
 
 
 def write_goals(goals: GoalSequence, path: str | os.PathLike[str]) -> None:
-    """Write a goal file (atomically: a temporary name, then a rename)."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(goals.to_json(), indent=2) + "\n")
-    os.replace(tmp, path)
+    """Write a goal file, atomically (:func:`cams.io.atomic.write_json_atomic`).
+
+    Raises:
+        OutputFileError: the file cannot be written (the old one, if any, stays intact).
+    """
+    write_json_atomic(path, goals.to_json())
+
+
+def _unknown_keys(raw: dict[str, Any], known: tuple[str, ...], where: str) -> list[str]:
+    """One problem naming every key of ``raw`` that is not in ``known`` (none if all are)."""
+    unknown = sorted(str(k) for k in raw if k not in known)
+    if not unknown:
+        return []
+    return [f"{where}: unknown keys {unknown} (it takes {', '.join(map(repr, known))})"]
+
+
+def _positive_int(value: Any) -> TypeGuard[int]:
+    return isinstance(value, int) and not isinstance(value, bool) and value > 0
 
 
 def parse_goals(data: Any, obj: ArticulatedObject) -> GoalSequence:
-    """Check a goal document (already parsed from JSON) against ``obj``."""
+    """Check a goal document (already parsed from JSON) against ``obj``.
+
+    Raises:
+        GoalError: every problem found, each one sentence in ``problems``.
+    """
     problems: list[str] = []
     if not isinstance(data, dict):
         raise GoalError(["a goal file must hold a JSON object"])
     if data.get("format", FORMAT) != FORMAT:
         problems.append(f"format must be {FORMAT!r}, got {data.get('format')!r}")
-    if data.get("version", VERSION) != VERSION:
-        problems.append(
-            f"goal format version {data.get('version')!r} is not supported (CAMS reads {VERSION})"
-        )
-    unknown = set(data) - {"format", "version", "category", "task", "start", "stages", "part_poses"}
-    if unknown:
-        problems.append(f"unknown top-level keys {sorted(unknown)}")
+    version = data.get("version", VERSION)
+    if version != VERSION or isinstance(version, bool) or not isinstance(version, int):
+        problems.append(f"goal format version {version!r} is not supported (CAMS reads {VERSION})")
+    problems += _unknown_keys(data, _TOP_KEYS, "the goal file")
     category = data.get("category", obj.category)
-    if category != obj.category:
+    if not isinstance(category, str):
+        problems.append(f"category must be a string, got {category!r:.60}")
+    elif category != obj.category:
         problems.append(f"the goals are for a {category}, but the object is a {obj.category}")
     raw_stages = data.get("stages")
     if not isinstance(raw_stages, list) or not raw_stages:
         raise GoalError([*problems, "stages must be a non-empty list"])
+    if len(raw_stages) > MAX_GOAL_STAGES:
+        raise GoalError(
+            [
+                *problems,
+                f"{len(raw_stages)} stages is too many: CAMS takes at most {MAX_GOAL_STAGES}",
+            ]
+        )
 
-    names, frames = [], []
+    names: list[str] = []
+    frames: list[int] = []
+    ends: list[Any] = []
     for k, stage in enumerate(raw_stages):
+        name = f"stage{k}"
         if not isinstance(stage, dict):
-            problems.append(f"stage {k} must be an object")
-            names.append(f"stage{k}")
+            problems.append(f"stage {k} must be an object with 'name', 'frames' and 'end'")
+            names.append(name)
             frames.append(1)
+            ends.append({})
             continue
-        names.append(str(stage.get("name", f"stage{k}")))
+        if "name" in stage:
+            if isinstance(stage["name"], str) and stage["name"]:
+                name = stage["name"]
+            else:
+                problems.append(
+                    f"stage {k}: name must be a non-empty string, got {stage['name']!r:.60}"
+                )
+        names.append(name)
+        problems += _unknown_keys(stage, _STAGE_KEYS, f"stage {name!r}")
         n = stage.get("frames")
-        if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
-            problems.append(f"stage {names[-1]!r}: frames must be a positive integer, got {n!r}")
-            n = 1
-        frames.append(n)
+        if _positive_int(n) and n <= MAX_GOAL_FRAMES:
+            frames.append(n)
+        else:
+            problems.append(
+                f"stage {name!r}: frames must be a positive integer up to {MAX_GOAL_FRAMES}, "
+                f"got {n!r:.60}"
+            )
+            frames.append(1)
+        ends.append(stage.get("end", {}))
+    if 1 + sum(frames) > MAX_GOAL_FRAMES:
+        problems.append(
+            f"the stages span {1 + sum(frames)} frames; CAMS takes at most {MAX_GOAL_FRAMES}"
+        )
 
     if "part_poses" in data:
+        given = ["start"] * ("start" in data) + [
+            f"stage {n!r}'s end"
+            for n, s in zip(names, raw_stages, strict=True)
+            if isinstance(s, dict) and "end" in s
+        ]
+        if given:
+            problems.append(
+                f"part_poses gives every state, so {', '.join(given)} must not be given too"
+            )
         states = _states_from_part_poses(data["part_poses"], obj, len(raw_stages), problems)
     else:
         start = _state(data.get("start", {}), obj, _initial_state(obj), "start", problems)
         states = [start]
-        for name, stage in zip(names, raw_stages, strict=True):
-            end = stage.get("end", {}) if isinstance(stage, dict) else {}
+        for name, end in zip(names, ends, strict=True):
             states.append(_state(end, obj, states[-1], f"stage {name!r}", problems))
     if problems:
         raise GoalError(problems)
@@ -211,14 +267,16 @@ def _state(
     if not isinstance(raw, dict):
         problems.append(f"{where}: a state must be an object with 'joints' and/or 'root_pose'")
         return previous
-    unknown_keys = set(raw) - {"joints", "root_pose"}
-    if unknown_keys:
-        problems.append(
-            f"{where}: unknown keys {sorted(unknown_keys)} (a state has 'joints' and 'root_pose')"
-        )
+    problems += _unknown_keys(raw, _STATE_KEYS, where)
     joints = dict(previous.joints)
+    raw_joints = raw.get("joints", {})
+    if not isinstance(raw_joints, dict):
+        problems.append(
+            f"{where}: joints must be an object of joint name -> value, got {raw_joints!r:.60}"
+        )
+        raw_joints = {}
     revolute = {j.name: j for j in obj.revolute_joints}
-    for name, value in (raw.get("joints") or {}).items():
+    for name, value in raw_joints.items():
         if name not in revolute:
             known = sorted(revolute) or "none"
             problems.append(f"{where}: unknown joint {name!r} (this {obj.category} has {known})")
@@ -226,7 +284,11 @@ def _state(
         joint = revolute[name]
         if isinstance(value, dict) and set(value) == {"fraction"}:
             fraction = value["fraction"]
-            if not isinstance(fraction, int | float) or not 0.0 <= fraction <= 1.0:
+            if (
+                not isinstance(fraction, int | float)
+                or isinstance(fraction, bool)
+                or not 0.0 <= fraction <= 1.0
+            ):
                 problems.append(
                     f"{where}: joint {name!r}: fraction must be between 0 and 1, got {fraction!r}"
                 )
@@ -235,10 +297,11 @@ def _state(
         if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value):
             problems.append(
                 f"{where}: joint {name!r} must be a finite number or {{'fraction': f}}, "
-                f"got {value!r}"
+                f"got {value!r:.60}"
             )
             continue
-        if not joint.lower - 1e-9 <= value <= joint.upper + 1e-9:
+        slack = GOAL_JOINT_LIMIT_TOLERANCE
+        if not joint.lower - slack <= value <= joint.upper + slack:
             problems.append(
                 f"{where}: joint {name!r} = {value} is outside its limits "
                 f"[{joint.lower:.4g}, {joint.upper:.4g}]"
@@ -251,41 +314,61 @@ def _state(
     return State(joints, root_pose)
 
 
-def _root_pose(raw: Any, where: str, problems: list[str], fallback: np.ndarray) -> np.ndarray:
+def _root_pose(raw: Any, where: str, problems: list[str], previous: np.ndarray) -> np.ndarray:
+    """An absolute root pose, or ``previous`` moved by an offset; ``previous`` on a problem."""
     if isinstance(raw, dict) and "offset" in raw:
         if set(raw) != {"offset"}:
-            problems.append(f"{where}: a root_pose with an offset takes nothing else")
-            return fallback
-        offset = _root_pose(raw["offset"], where, problems, np.eye(4))
+            problems.append(
+                f"{where}: a root_pose with an offset takes nothing else, got keys "
+                f"{sorted(map(str, raw))}"
+            )
+            return previous
+        offset = _pose_fields(raw["offset"], f"{where}: root_pose offset", problems, np.eye(4))
         pose = np.eye(4)
-        pose[:3, :3] = offset[:3, :3] @ fallback[:3, :3]
-        pose[:3, 3] = fallback[:3, 3] + offset[:3, 3]
+        pose[:3, :3] = offset[:3, :3] @ previous[:3, :3]
+        pose[:3, 3] = previous[:3, 3] + offset[:3, 3]
         return pose
-    try:
-        position = np.asarray(raw.get("position", fallback[:3, 3]), dtype=np.float64)
-        rotation = np.asarray(
-            raw.get("axis_angle", _axis_angle_of(fallback[:3, :3])), dtype=np.float64
-        )
-        if position.shape != (3,) or rotation.shape != (3,):
-            raise ValueError("position and axis_angle need 3 numbers each")
-        if not (np.isfinite(position).all() and np.isfinite(rotation).all()):
-            raise ValueError("values must be finite")
-    except (AttributeError, TypeError, ValueError) as err:
-        problems.append(
-            f"{where}: root_pose must be "
-            f"{{'position': [x, y, z], 'axis_angle': [rx, ry, rz]}} ({err})"
-        )
+    return _pose_fields(raw, f"{where}: root_pose", problems, previous)
+
+
+def _pose_fields(raw: Any, where: str, problems: list[str], fallback: np.ndarray) -> np.ndarray:
+    """The pose of ``{"position": [3], "axis_angle": [3]}``, each defaulting to ``fallback``'s."""
+    usage = "{'position': [x, y, z], 'axis_angle': [rx, ry, rz]}"
+    if not isinstance(raw, dict):
+        problems.append(f"{where} must be {usage}, got {raw!r:.60}")
         return fallback
-    return pose_from_axis_angle(rotation, position)
+    unknown = _unknown_keys(raw, _POSE_KEYS, where)
+    if unknown:
+        problems += unknown
+        return fallback
+    fields = {}
+    for key, default in (
+        ("position", fallback[:3, 3]),
+        ("axis_angle", matrix_to_axis_angle(fallback[:3, :3])),
+    ):
+        value = raw.get(key, default)
+        numbers = isinstance(value, list | np.ndarray) and all(
+            isinstance(v, int | float | np.floating) and not isinstance(v, bool) for v in value
+        )
+        array = np.asarray(value, dtype=np.float64) if numbers else None
+        if array is None or array.shape != (3,) or not np.isfinite(array).all():
+            problems.append(f"{where}: {key} must be 3 finite numbers, got {value!r:.60}")
+            return fallback
+        fields[key] = array
+    return pose_from_axis_angle(fields["axis_angle"], fields["position"])
 
 
 def _states_from_part_poses(
     raw: Any, obj: ArticulatedObject, stages: int, problems: list[str]
 ) -> list[State]:
+    usage = "part_poses must be finite numbers: [transition][part][rx, ry, rz, tx, ty, tz]"
     try:
         poses = np.asarray(raw, dtype=np.float64)
-    except (TypeError, ValueError):
-        problems.append("part_poses must be numbers: [transition][part][rx, ry, rz, tx, ty, tz]")
+    except (TypeError, ValueError, RecursionError):
+        problems.append(usage)
+        return [_initial_state(obj)] * (stages + 1)
+    if not np.isfinite(poses).all():
+        problems.append(usage)
         return [_initial_state(obj)] * (stages + 1)
     expected = (stages + 1, len(obj.parts), 6)
     if poses.ndim != 3 or poses.shape[0] != stages + 1 or poses.shape[2] != 6:
@@ -321,14 +404,18 @@ def _states_from_part_poses(
                 value = float(np.arctan2(sin, cos))
             expected_rel = np.eye(4)
             if joint.kind == "revolute":
-                expected_rel[:3, :3] = axis_angle_matrix(joint.axis, value)
+                expected_rel[:3, :3] = axis_angle_to_matrix(joint.axis * value)
             error = np.abs(relative - expected_rel).max()
-            if error > JOINT_CONSTRAINT_TOLERANCE:
+            if error > PART_POSE_JOINT_TOLERANCE:
                 problems.append(
                     f"transition {t}: the pose of part {joint.child!r} breaks joint {joint.name!r} "
                     f"(off by {error:.3g} from any rotation about its axis)"
                 )
-            elif joint.kind == "revolute" and not joint.lower - 1e-6 <= value <= joint.upper + 1e-6:
+            elif joint.kind == "revolute" and not (
+                joint.lower - PART_POSE_LIMIT_TOLERANCE
+                <= value
+                <= joint.upper + PART_POSE_LIMIT_TOLERANCE
+            ):
                 problems.append(
                     f"transition {t}: joint {joint.name!r} = {value:.4g} is outside its limits "
                     f"[{joint.lower:.4g}, {joint.upper:.4g}]"

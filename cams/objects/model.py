@@ -10,12 +10,25 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cams.errors import InvalidInputError
+from cams.constants import ROTATION_TOLERANCE
+from cams.errors import InvalidInputError, InvalidMeshError
+from cams.rotations import axis_angle_to_matrix
 
-__all__ = ["CATEGORIES", "ArticulatedObject", "Joint", "Normalization", "Part", "axis_angle_matrix"]
+if TYPE_CHECKING:  # the engine is imported only when a part's engine mesh is first needed
+    from cams.geometry import Mesh
+
+__all__ = [
+    "CATEGORIES",
+    "ArticulatedObject",
+    "Joint",
+    "Normalization",
+    "Part",
+    "rigid_pose_problem",
+]
 
 #: The categories CAMS knows, with their task.
 CATEGORIES = {
@@ -27,11 +40,24 @@ CATEGORIES = {
 }
 
 
-def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` radians about the unit ``axis`` (Rodrigues)."""
-    x, y, z = axis
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+def rigid_pose_problem(pose: np.ndarray) -> str | None:
+    """What keeps ``pose`` from being a rigid (4, 4) pose, in a few words; None if it is one.
+
+    A rigid pose is finite, has the last row (0, 0, 0, 1) and a rotation block ``R`` with
+    ``|R^T R - I| <= ROTATION_TOLERANCE`` entrywise and ``det R > 0`` (no mirror, no scale).
+    """
+    pose = np.asarray(pose)
+    if pose.shape != (4, 4):
+        return f"it has shape {pose.shape}, not (4, 4)"
+    if not np.issubdtype(pose.dtype, np.number) or not np.isfinite(pose).all():
+        return "it holds non-finite values"
+    if not np.array_equal(pose[3], [0.0, 0.0, 0.0, 1.0]):
+        return "its last row is not (0, 0, 0, 1)"
+    rotation = pose[:3, :3]
+    error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
+        return f"its 3x3 block is not a rotation (off by {error:.3g})"
+    return None
 
 
 @dataclass(frozen=True)
@@ -65,17 +91,89 @@ class Normalization:
 
 @dataclass(frozen=True)
 class Part:
-    """A rigid part: a triangle mesh in its own frame."""
+    """A rigid part: a triangle mesh in its own frame.
+
+    Args:
+        name: the part's name.
+        vertices: (V, 3) float, metres, part frame; finite.
+        faces: (F, 3) int, vertex indices per triangle, each in [0, V).
+
+    The part keeps read-only copies of the arrays, so its engine mesh (:meth:`engine_mesh`,
+    built once) always matches them.
+
+    Raises:
+        InvalidMeshError: no vertices or faces, wrong shapes, non-finite vertices, or face
+            indices that are not integers in range.
+    """
 
     name: str
     vertices: np.ndarray
     faces: np.ndarray
     normalization: Normalization = field(init=False)
+    _engine_mesh: list[Mesh] = field(init=False, default_factory=list, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "vertices", np.ascontiguousarray(self.vertices, dtype=np.float64))
-        object.__setattr__(self, "faces", np.ascontiguousarray(self.faces, dtype=np.int64))
-        object.__setattr__(self, "normalization", Normalization.of(self.vertices))
+        vertices, faces = _part_arrays(self.name, self.vertices, self.faces)
+        object.__setattr__(self, "vertices", vertices)
+        object.__setattr__(self, "faces", faces)
+        object.__setattr__(self, "normalization", Normalization.of(vertices))
+
+    def engine_mesh(self) -> Mesh:
+        """The part as a :class:`cams.geometry.Mesh` (part frame), built on first use, then cached.
+
+        Building it builds the engine's BVH; every later call returns the same object.
+
+        Raises:
+            InvalidMeshError: the part has no triangle of non-zero area.
+        """
+        if not self._engine_mesh:
+            from cams.geometry import Mesh
+
+            self._engine_mesh.append(Mesh(self.vertices, self.faces))
+        return self._engine_mesh[0]
+
+    def __getstate__(self) -> dict[str, object]:
+        # The engine mesh is a cache: rebuilt on demand after unpickling, never shipped.
+        state = dict(self.__dict__)
+        state["_engine_mesh"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+
+
+def _part_arrays(name: str, vertices: object, faces: object) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only contiguous float64 (V, 3) and int64 (F, 3) copies, checked."""
+    try:
+        v = np.array(vertices, dtype=np.float64)
+        f_raw = np.array(faces)
+    except (TypeError, ValueError):
+        raise InvalidMeshError(
+            f"part {name!r}: vertices and faces must be arrays of numbers"
+        ) from None
+    if v.ndim != 2 or v.shape[1:] != (3,) or len(v) == 0:
+        raise InvalidMeshError(
+            f"part {name!r}: vertices must have shape (V, 3), V > 0, got {v.shape}"
+        )
+    if not np.isfinite(v).all():
+        raise InvalidMeshError(
+            f"part {name!r}: vertex {int(np.argmin(np.isfinite(v).all(1)))} is not finite"
+        )
+    if f_raw.ndim != 2 or f_raw.shape[1:] != (3,) or len(f_raw) == 0:
+        raise InvalidMeshError(
+            f"part {name!r}: faces must have shape (F, 3), F > 0, got {f_raw.shape}"
+        )
+    integral = np.issubdtype(f_raw.dtype, np.integer) or (
+        np.issubdtype(f_raw.dtype, np.floating) and bool(np.all(np.mod(f_raw, 1) == 0))
+    )
+    if not integral or f_raw.min() < 0 or f_raw.max() >= len(v):
+        raise InvalidMeshError(
+            f"part {name!r}: face indices must be integers in [0, {len(v)}) (the vertex count)"
+        )
+    f = np.ascontiguousarray(f_raw, dtype=np.int64)
+    v.setflags(write=False)
+    f.setflags(write=False)
+    return v, f
 
 
 @dataclass(frozen=True)
@@ -96,22 +194,43 @@ class Joint:
             raise InvalidInputError(
                 f"joint {self.name!r}: kind must be 'revolute' or 'fixed', got {self.kind!r}"
             )
-        axis = np.asarray(self.axis, dtype=np.float64)
+        try:
+            axis = np.array(self.axis, dtype=np.float64)
+            origin = np.array(self.origin, dtype=np.float64)
+            lower, upper = float(self.lower), float(self.upper)
+        except (TypeError, ValueError):
+            raise InvalidInputError(
+                f"joint {self.name!r}: origin, axis and limits must be numbers"
+            ) from None
+        if axis.shape != (3,):
+            raise InvalidInputError(
+                f"joint {self.name!r}: the axis must be 3 numbers, got shape {axis.shape}"
+            )
         norm = np.linalg.norm(axis)
         if not np.isfinite(norm) or norm == 0:
             raise InvalidInputError(f"joint {self.name!r} has a zero or non-finite axis")
-        object.__setattr__(self, "axis", axis / norm)
-        object.__setattr__(self, "origin", np.asarray(self.origin, dtype=np.float64))
-        if self.kind == "revolute" and not self.lower <= self.upper:
+        problem = rigid_pose_problem(origin)
+        if problem is not None:
             raise InvalidInputError(
-                f"joint {self.name!r}: lower limit {self.lower} > upper {self.upper}"
+                f"joint {self.name!r}: the origin is not a rigid pose: {problem}"
             )
+        if not (np.isfinite(lower) and np.isfinite(upper)):
+            raise InvalidInputError(f"joint {self.name!r}: the limits must be finite")
+        if self.kind == "revolute" and not lower <= upper:
+            raise InvalidInputError(f"joint {self.name!r}: lower limit {lower} > upper {upper}")
+        axis /= norm
+        for array in (axis, origin):
+            array.setflags(write=False)
+        object.__setattr__(self, "axis", axis)
+        object.__setattr__(self, "origin", origin)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
 
     def transform(self, value: float) -> np.ndarray:
         """(4, 4) child frame in the parent frame at joint value ``value``."""
         motion = np.eye(4)
         if self.kind == "revolute":
-            motion[:3, :3] = axis_angle_matrix(self.axis, value)
+            motion[:3, :3] = axis_angle_to_matrix(self.axis * value)
         return self.origin @ motion
 
 
@@ -152,11 +271,32 @@ class ArticulatedObject:
             )
         if len({j.name for j in self.joints}) != len(self.joints):
             raise InvalidInputError("joint names must be unique")
-        object.__setattr__(self, "root_pose", np.asarray(self.root_pose, dtype=np.float64))
+        if self.category not in CATEGORIES:
+            raise InvalidInputError(
+                f"unknown category {self.category!r}; CAMS knows {sorted(CATEGORIES)}"
+            )
+        try:
+            root_pose = np.array(self.root_pose, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidInputError("the root pose must be a (4, 4) array of numbers") from None
+        problem = rigid_pose_problem(root_pose)
+        if problem is not None:
+            raise InvalidInputError(f"the root pose is not a rigid pose: {problem}")
+        root_pose.setflags(write=False)
+        object.__setattr__(self, "root_pose", root_pose)
 
     @property
     def part_names(self) -> list[str]:
         return [p.name for p in self.parts]
+
+    def engine_meshes(self) -> tuple[Mesh, ...]:
+        """Each part's :class:`cams.geometry.Mesh` (part frame, ``parts`` order), cached.
+
+        Each is built (with its BVH) on first use and then shared by every later query, so a
+        scorer or planner never rebuilds them. ``import cams.objects`` does not import the
+        engine; this is the first place that does.
+        """
+        return tuple(part.engine_mesh() for part in self.parts)
 
     @property
     def revolute_joints(self) -> list[Joint]:

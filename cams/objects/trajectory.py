@@ -5,8 +5,9 @@ cubic Bézier ease-in-out with control points (0.4, 0) and (0.6, 1), as in the r
 code: zero velocity at every stage boundary, monotone within a stage. Rotations interpolate
 on SO(3) (the geodesic from start to end, at the eased fraction).
 
-Frame 0 is the start state; stage j covers frames ``boundaries[j] + 1 .. boundaries[j + 1]``
-and reaches its end state exactly at ``boundaries[j + 1]``.
+Frame 0 is the start state; stage j covers frames
+``stage_boundaries[j] + 1 .. stage_boundaries[j + 1]`` and reaches its end state exactly at
+``stage_boundaries[j + 1]``.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cams.objects.goals import GoalSequence, State
 from cams.objects.model import ArticulatedObject
+from cams.rotations import compose_pose, interpolate_rotation
 
 __all__ = ["BEZIER_CONTROL", "ObjectTrajectory", "bezier_ease", "object_trajectory"]
 
@@ -51,7 +52,7 @@ class ObjectTrajectory:
         joint_values: (T, J) value of each revolute joint (``joint_names`` order), radians.
         joint_names: the revolute joints.
         root_poses: (T, 4, 4) the root part's pose.
-        boundaries: (S + 1,) frame where each stage starts, then the last frame.
+        stage_boundaries: (S + 1,) frame where each stage starts, then the last frame.
         stage_names: the stages.
     """
 
@@ -59,7 +60,7 @@ class ObjectTrajectory:
     joint_values: np.ndarray
     joint_names: tuple[str, ...]
     root_poses: np.ndarray
-    boundaries: np.ndarray
+    stage_boundaries: np.ndarray
     stage_names: tuple[str, ...]
 
     @property
@@ -69,12 +70,9 @@ class ObjectTrajectory:
 
 def _interpolate(start: State, end: State, w: float, names: tuple[str, ...]) -> State:
     joints = {n: start.joints[n] + w * (end.joints[n] - start.joints[n]) for n in names}
-    r0, r1 = start.root_pose[:3, :3], end.root_pose[:3, :3]
-    delta = Rotation.from_matrix(r0.T @ r1).as_rotvec()
-    pose = np.eye(4)
-    pose[:3, :3] = r0 @ Rotation.from_rotvec(w * delta).as_matrix()
-    pose[:3, 3] = start.root_pose[:3, 3] + w * (end.root_pose[:3, 3] - start.root_pose[:3, 3])
-    return State(joints, pose)
+    rotation = interpolate_rotation(start.root_pose[:3, :3], end.root_pose[:3, :3], w)
+    t0, t1 = start.root_pose[:3, 3], end.root_pose[:3, 3]
+    return State(joints, compose_pose(rotation, t0 + w * (t1 - t0)))
 
 
 def object_trajectory(obj: ArticulatedObject, goals: GoalSequence) -> ObjectTrajectory:
@@ -95,6 +93,6 @@ def object_trajectory(obj: ArticulatedObject, goals: GoalSequence) -> ObjectTraj
         joint_values=joint_values,
         joint_names=names,
         root_poses=np.stack([s.root_pose for s in states]),
-        boundaries=goals.boundaries,
+        stage_boundaries=goals.stage_boundaries,
         stage_names=tuple(s.name for s in goals.stages),
     )

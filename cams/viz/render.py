@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
+
+from cams.io.atomic import write_bytes_atomic
 
 __all__ = ["Camera", "Shape", "contact_sheet", "render", "render_states", "write_png"]
 
@@ -170,7 +170,12 @@ def contact_sheet(
 
 
 def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
-    """Write an (H, W, 3) uint8 image as PNG, atomically (temporary file, then rename)."""
+    """Write an (H, W, 3) uint8 image as PNG, atomically (:func:`cams.io.atomic.atomic_write`).
+
+    Raises:
+        OutputFileError: the file cannot be written; no temporary file is left, and an old file
+            at ``path`` stays as it was.
+    """
     image = np.ascontiguousarray(image, dtype=np.uint8)
     height, width = image.shape[:2]
     raw = b"".join(b"\x00" + image[row].tobytes() for row in range(height))
@@ -186,8 +191,4 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
         + chunk(b"IDAT", zlib.compress(raw, 9))
         + chunk(b"IEND", b"")
     )
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=target.parent, suffix=".tmp", delete=False) as tmp:
-        tmp.write(png)
-    os.replace(tmp.name, target)
+    write_bytes_atomic(path, png)
