@@ -1,22 +1,22 @@
-"""``cams score``: Pen / Mov / Art of motion files, as a table and as JSON."""
+"""``cams score``: Pen / Mov / Art of motion files, as a table and as JSON.
 
-import json
-import os
-import tempfile
+Only typer, the standard library and the CLI's own helpers are imported here: the scorer (numpy,
+the engine, torch) is imported when the command runs, so ``cams --help`` stays fast.
+"""
+
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.console import Console
-from rich.progress import Progress
-from rich.table import Table
 
-from cams.metrics import ScoreParams, score_files
-from cams.metrics.score import default_workers, expand
-from cli._options import ManoDirOpt, SeedOpt
+from cli._console import plain, print_error, print_note, stderr_console
+from cli._options import ManoDirOpt, SeedOpt, WorkersOpt
 
-out = Console()
-err = Console(stderr=True)
+if TYPE_CHECKING:
+    from rich.table import Table
+
+#: Exit status when a file could not be scored or nothing was: bad input, as click's usage errors.
+_EXIT_BAD_INPUT = 2
 
 
 def _cell(value: float | None, percent: bool = False) -> str:
@@ -25,32 +25,33 @@ def _cell(value: float | None, percent: bool = False) -> str:
     return f"{value:.2f}" if percent else f"{value:.3f}"
 
 
-def _table(report: dict[str, Any]) -> Table:
+def _table(report: dict[str, Any]) -> "Table":
+    from rich.table import Table
+
     categories = sorted(report["per_category"])
     table = Table(title="Pen (%) lower is better; Mov and Art higher is better")
     table.add_column("method", no_wrap=True)
     for group in [*categories, "Overall"]:
         for metric in ("Pen", "Mov", "Art"):
-            table.add_column(f"{group}\n{metric}", justify="right")
+            # Method and category names come from the files: cells are literal text, not markup.
+            header = plain(group)
+            header.append(f"\n{metric}")
+            table.add_column(header, justify="right")
     for method in sorted(report["overall"]):
-        row = [method]
+        row = [plain(method)]
         for group in [*categories, "Overall"]:
             scores = report["overall" if group == "Overall" else "per_category"]
             cell = scores.get(method) if group == "Overall" else scores[group].get(method)
             if cell is None:
-                row += ["-", "-", "-"]
+                row += [plain("-")] * 3
             else:
-                row += [_cell(cell["pen_percent"], True), _cell(cell["mov"]), _cell(cell["art"])]
+                row += [
+                    plain(_cell(cell["pen_percent"], True)),
+                    plain(_cell(cell["mov"])),
+                    plain(_cell(cell["art"])),
+                ]
         table.add_row(*row)
     return table
-
-
-def _write_json(path: Path, report: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".json.tmp")
-    with os.fdopen(handle, "w") as f:
-        json.dump(report, f, indent=2)
-    os.replace(tmp, path)
 
 
 def score(
@@ -61,32 +62,66 @@ def score(
     json_path: Annotated[
         Path | None, typer.Option("--json", help="Also write the scores as JSON to this file.")
     ] = None,
-    workers: Annotated[int, typer.Option(help="Worker processes (0: one per core).", min=0)] = 0,
-    fps: Annotated[float, typer.Option(help="Frames per second of the motions.", min=1e-3)] = 30.0,
+    workers: WorkersOpt = 0,
+    fps: Annotated[
+        float | None,
+        typer.Option(
+            help="Frames per second of the motions [default: the scorer's, MOTION_FPS].",
+            min=1e-3,
+            show_default=False,
+        ),
+    ] = None,
     seed: SeedOpt = 0,
     mano_dir: ManoDirOpt = None,
 ) -> None:
-    """Score motions: Pen (% of hand vertices > 5 mm inside), Mov and Art (paper's Table 2).
+    """Score motions: Pen (% of hand vertices deeper than the penetration depth inside a part),
+    Mov and Art (the paper's Table 2; thresholds in cams.constants).
 
-    Prints one row per method found in the files, per category and overall. Files that cannot
-    be scored are listed with the reason; the exit code is then 2.
+    Prints one row per method found in the files, per category and overall. Each file is
+    scored once, however often it is named. Files that cannot be scored are listed with the
+    reason and the others are still scored; the exit code is then 2, as when nothing was found.
     """
-    files = expand(motions)
-    params = ScoreParams(fps=fps, seed=seed)
-    with Progress(console=err, transient=True) as progress:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from cams.io.atomic import write_json_atomic
+    from cams.jobs import plan_workers
+    from cams.metrics import ScoreParams, score_files
+    from cams.metrics.score import expand
+
+    if json_path is not None and json_path.is_dir():  # before minutes of scoring, not after
+        print_error(f"cannot write {str(json_path)!r}: it is a folder")
+        raise typer.Exit(_EXIT_BAD_INPUT)
+    files, empty_folders = expand(motions)
+    for problem in empty_folders:
+        print_error(problem)
+    if not files:
+        print_error("nothing to score: no motion files (*.npz) among the paths given")
+        raise typer.Exit(_EXIT_BAD_INPUT)
+    params = ScoreParams(seed=seed) if fps is None else ScoreParams(fps=fps, seed=seed)
+    used = plan_workers(workers, len(files))
+    if workers and used < workers:
+        print_note(
+            f"Using {used} worker process{'es' if used > 1 else ''}, not {workers}: one per "
+            f"core at most, and no more than the {len(files)} file{'s' if len(files) > 1 else ''}."
+        )
+    with Progress(console=stderr_console(), transient=True) as progress:
         task = progress.add_task("scoring", total=len(files))
         report = score_files(
-            files,
-            params,
-            mano_dir,
-            workers or default_workers(),
-            progress=lambda _: progress.advance(task),
+            files, params, mano_dir, used, progress=lambda _: progress.advance(task)
         )
     if report["per_file"]:
-        out.print(_table(report))
-    if json_path is not None:
-        _write_json(json_path, report)
+        Console().print(_table(report))
     for problem in report["errors"]:
-        err.print(f"[bold red]Error:[/] {problem['message']}", highlight=False, soft_wrap=True)
-    if report["errors"]:
-        raise typer.Exit(code=2)
+        print_error(problem["message"])
+    failed = bool(report["errors"] or empty_folders)
+    if json_path is not None:
+        from cams.errors import OutputFileError
+
+        try:
+            write_json_atomic(json_path, report)
+        except OutputFileError as err:
+            print_error(str(err))
+            failed = True
+    if failed:
+        raise typer.Exit(_EXIT_BAD_INPUT)

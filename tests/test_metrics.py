@@ -178,3 +178,57 @@ def test_a_real_hand_sequence_scores(tmp_path):
     vertices = hand_model(poses, wrist).vertices.numpy()
     s = score_sequence(_box(), vertices, _still(5, 0.05))
     assert 0 <= s.pen_percent <= 100 and 0 <= s.mov <= 1 and 0 <= s.contact_ratio <= 1
+
+
+def test_parameters_that_divide_must_be_positive_and_counts_whole():
+    for bad in ({"fps": 0}, {"gravity": 0.0}, {"gravity": float("nan")}, {"friction": np.inf}):
+        with pytest.raises(InvalidInputError, match=next(iter(bad))):
+            ScoreParams(**bad)
+    with pytest.raises(InvalidInputError, match="hinge_points must be a whole number"):
+        ScoreParams(hinge_points=True)
+
+
+def test_the_defaults_live_in_constants_only():
+    import inspect
+    import re
+
+    from cams import constants
+    from cams.metrics import params
+
+    names = {
+        "penetration_depth": "PENETRATION_DEPTH",
+        "contact_distance": "CONTACT_DISTANCE",
+        "friction": "FRICTION",
+        "table_distance": "TABLE_DISTANCE",
+        "table_samples": "MOV_TABLE_SAMPLES",
+        "art_table_samples": "ART_TABLE_SAMPLES",
+        "hinge_points": "HINGE_POINTS",
+        "residual_threshold": "MOV_RESIDUAL_THRESHOLD",
+        "art_threshold": "ART_DRIVE_THRESHOLD",
+        "moving_angle": "ART_MOVING_ANGLE",
+        "fps": "MOTION_FPS",
+        "gravity": "GRAVITY",
+    }
+    defaults = ScoreParams()
+    for field, constant in names.items():
+        assert getattr(defaults, field) == getattr(constants, constant), field
+    # No number restated as a default in the parameters' source (the seed's 0 aside).
+    literal = re.compile(r"^\s+(\w+): (?:float|int) = [-+]?\d", re.MULTILINE)
+    assert set(literal.findall(inspect.getsource(params))) <= {"seed"}
+
+
+def test_chunks_of_frames_do_not_change_the_scores(monkeypatch):
+    import cams.metrics.physics as physics
+
+    obj, poses, q = _laptop(frames=23)
+    rng = np.random.default_rng(4)
+    hand = np.concatenate([_on_lid(poses, np.array([0.0, -0.23, 0.0001]))] * 4, axis=1)
+    hand = hand + rng.normal(scale=0.003, size=hand.shape)
+    whole = score_sequence(obj, hand, poses, q, ("lid_hinge",))
+    monkeypatch.setattr(physics, "_FRAME_CHUNK", 5)  # contacts and NNLS in 5 chunks
+    chunked = score_sequence(obj, hand, poses, q, ("lid_hinge",))
+    assert whole.contact_ratio > 0 and len(whole.mov_frames) == 21
+    for key in ("pen_percent", "max_depth_mm", "contact_ratio", "mov", "art"):
+        assert getattr(chunked, key) == getattr(whole, key), key
+    np.testing.assert_array_equal(chunked.mov_frames, whole.mov_frames)
+    np.testing.assert_array_equal(chunked.art_frames, whole.art_frames)

@@ -1,6 +1,10 @@
 """The motion file format and ``cams score``: round trips, bad files, the JSON report."""
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -140,13 +144,11 @@ def test_score_prints_the_table_and_writes_the_json(tmp_path):
     }
     assert report["errors"] == []
     # Same seed, same numbers; two worker processes give the same too.
+    # More workers than cores or files: capped, with a note; the same numbers.
     again = tmp_path / "again.json"
-    assert (
-        runner.invoke(
-            app, ["score", str(tmp_path), "--json", str(again), "--workers", "2"]
-        ).exit_code
-        == 0
-    )
+    result = runner.invoke(app, ["score", str(tmp_path), "--json", str(again), "--workers", "64"])
+    assert result.exit_code == 0, result.output
+    assert "not 64: one per core at most" in result.stderr
     assert json.loads(again.read_text())["overall"] == report["overall"]
 
 
@@ -164,3 +166,135 @@ def test_a_bad_file_is_reported_and_the_others_still_scored(tmp_path):
     messages = " ".join(e["message"] for e in report["errors"])
     assert "version 2" in messages and "not a readable" in messages
     assert "Traceback" not in result.output
+
+
+# --------------------------------------------------------------------------- hostile input
+def _leftovers(folder):
+    return [p.name for p in folder.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_every_failing_file_is_reported_by_name_and_the_rest_scored(tmp_path):
+    import zipfile
+
+    save_motion(_motion(), tmp_path / "good.npz")
+    hostile = {
+        "string_version": {"version": np.array("1")},
+        "array_version": {"version": np.array([1, 1])},
+        "zero_d_pose": {"hand_pose": np.array(0.0)},
+        "short_limits": {"object_joint_limits": np.zeros((1, 1))},
+        "robot": {"object_category": np.array("robot")},
+    }
+    for name, changes in hostile.items():
+        save_motion(_motion(), tmp_path / f"{name}.npz")
+        _rewrite(tmp_path / f"{name}.npz", **changes)
+    with zipfile.ZipFile(tmp_path / "raw_member.npz", "w") as archive:
+        archive.writestr("format.npy", b"\x00" * 64)
+    result = runner.invoke(
+        app, ["score", str(tmp_path), "--json", str(tmp_path / "r.json"), "--workers", "1"]
+    )
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output and "CAMS" in result.stdout
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [row["file"] for row in report["per_file"]] == [str(tmp_path / "good.npz")]
+    failed = {Path(e["file"]).stem: e["message"] for e in report["errors"]}
+    assert failed.keys() == {*hostile, "raw_member"}
+    for stem, message in failed.items():
+        assert str(tmp_path / f"{stem}.npz") in message, message  # every message names its file
+        assert message in result.stderr
+
+
+def test_nothing_to_score_is_an_error(tmp_path):
+    (tmp_path / "empty").mkdir()
+    result = runner.invoke(app, ["score", str(tmp_path / "empty")])
+    assert result.exit_code == 2
+    assert "holds no motion files" in result.stderr and "nothing to score" in result.stderr
+    # An empty folder beside real files: the files are scored, the folder reported.
+    save_motion(_motion(), tmp_path / "m.npz")
+    result = runner.invoke(
+        app, ["score", str(tmp_path / "empty"), str(tmp_path / "m.npz"), "--workers", "1"]
+    )
+    assert result.exit_code == 2 and "CAMS" in result.stdout
+    assert "empty holds no motion files" in result.stderr
+
+
+def test_a_file_named_twice_counts_once(tmp_path):
+    folder = tmp_path / "motions"
+    folder.mkdir()
+    save_motion(_motion(), folder / "m.npz")
+    (tmp_path / "link.npz").symlink_to(folder / "m.npz")
+    spellings = [
+        str(folder),
+        str(folder / "m.npz"),
+        f"{folder}/./m.npz",
+        f"{folder}/../motions/m.npz",
+        str(tmp_path / "link.npz"),
+    ]
+    report_path = tmp_path / "r.json"
+    result = runner.invoke(app, ["score", *spellings, "--json", str(report_path), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(report_path.read_text())
+    assert report["overall"]["CAMS"]["sequences"] == 1
+    assert [row["file"] for row in report["per_file"]] == [str(folder / "m.npz")]
+
+
+def test_a_json_path_that_cannot_be_written_is_one_sentence(tmp_path):
+    save_motion(_motion(), tmp_path / "m.npz")
+    (tmp_path / "taken").mkdir()
+    places = {
+        tmp_path / "taken": "it is a folder",
+        Path("/proc/cams-scores.json"): "cannot write",  # a read-only place, even for root
+    }
+    if os.geteuid() != 0:  # root writes through a read-only mode
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        places[locked / "r.json"] = "Permission denied"
+    for place, reason in places.items():
+        result = runner.invoke(
+            app, ["score", str(tmp_path / "m.npz"), "--json", str(place), "--workers", "1"]
+        )
+        assert result.exit_code == 2, result.output
+        assert "Traceback" not in result.output
+        assert f"Error: cannot write {str(place)!r}" in result.stderr and reason in result.stderr
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_full_disk_leaves_no_json_and_no_temp(tmp_path):
+    # RLIMIT_FSIZE makes writes past 64 bytes fail with EFBIG, as a full disk fails with ENOSPC.
+    save_motion(_motion(), tmp_path / "m.npz")
+    target = tmp_path / "r.json"
+    script = f"""
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (64, 64))
+from cli.main import app
+app(["score", {str(tmp_path / "m.npz")!r}, "--json", {str(target)!r}, "--workers", "1"])
+"""
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).resolve().parents[1],
+        env={**os.environ, "COLUMNS": "200"},
+    )
+    assert run.returncode == 2, run.stderr
+    assert f"Error: cannot write {str(target)!r}" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert not target.exists() and _leftovers(tmp_path) == []
+
+
+def test_text_from_files_is_printed_literally(tmp_path):
+    save_motion(_motion(method="[/b]GT[blink]"), tmp_path / "m.npz")
+    result = runner.invoke(app, ["score", str(tmp_path / "m.npz"), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "[/b]GT[blink]" in result.stdout
+
+
+def test_cli_score_imports_no_library_at_start():
+    code = (
+        "import sys, cli.score; "
+        "sys.exit(3 if {'torch', 'numpy', 'cams.metrics', 'rich'} & set(sys.modules) else 0)"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], check=False
+    )
+    assert run.returncode == 0

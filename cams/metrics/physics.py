@@ -43,6 +43,26 @@ normal 3-vector per hand contact (parts in order, vertices in index order) for t
 then for each part in order the table sample (``choice`` without replacement among its table
 vertices, in index order). Art draws from ``default_rng([seed, t, 1])``: per part in order, its
 table pushes. Same seed, same score.
+
+**Against the paper's released metric script.** Checked on 50 motions, the scores match the
+script's wherever the script is right. They differ on purpose in these ways:
+
+1. *Units of the balance.* The script balances raw forces (unit mass per vertex), so its
+   residual threshold tightens or loosens with the mesh resolution; here each part's rows are
+   divided by its weight (see **Mov**), and the threshold is a relative tolerance.
+2. *The table.* The script stands the object on its lowest point at frame 0, which gives an
+   object held in the air from frame 0 a table; here it is z = 0 unless the object starts lower.
+3. *The contact model.* The script snaps each contact to the nearest mesh vertex, takes that
+   vertex's normal, and takes the depth from an approximate distance; on coarse meshes this
+   moves contacts by 10-120 mm from where the hand touches. Here a contact is the exact closest
+   surface point, with the pseudo-normal of the face, edge or vertex it lies on, and the depth
+   is the exact distance (inside decided by the winding number).
+4. *Gravity units.* The script has no frame rate: its accelerations are in metres per frame
+   squared and its gravity is 1 metre per frame squared. Here time is in seconds (``fps``) and
+   ``gravity`` is in m/s^2; ``ScoreParams(gravity=fps**2)`` reproduces the script's gravity.
+5. *Hinge precision.* The script builds the hinge-reaction columns in float32, and with them a
+   hand far away from an articulated object passes Mov; here every column is float64 and such
+   frames fail, as a lid moving with no hand near it should.
 """
 
 from __future__ import annotations
@@ -50,14 +70,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from cams.geometry import Mesh
+from cams.checks import as_float_array
 from cams.geometry.solvers import nnls_batch
 from cams.metrics.params import ScoreParams
 from cams.objects.model import ArticulatedObject, Joint
+from cams.rotations import angular_displacement
 
 __all__ = ["SequenceScore", "friction_pyramid", "score_sequence"]
+
+#: Frames handed to the engine (contacts) and to the NNLS solver at a time: bounds the memory
+#: of long motions; the scores do not depend on it (every frame is computed on its own).
+_FRAME_CHUNK = 256
 
 
 @dataclass(frozen=True)
@@ -76,12 +100,25 @@ class SequenceScore:
 
 @dataclass(frozen=True)
 class _Contacts:
-    """Per part: (T, V) mask, (T, V, 3) world points, (T, V, 3) outward normals, (T, V) depth."""
+    """The hand's contacts with each part, kept sparse (a long motion has few per frame).
+
+    Per part ``k``: ``mask[k]`` (T, V) bool, which vertices touch; ``points[k]`` and
+    ``normals[k]`` (N_k, 3), world contact points and outward normals of those vertices, frame
+    by frame and in vertex order, frame ``t``'s at ``offsets[k][t]:offsets[k][t + 1]``. Also
+    Pen's counts over every part: ``penetrating`` vertex-part pairs and ``max_depth`` (metres).
+    """
 
     mask: list[np.ndarray]
     points: list[np.ndarray]
     normals: list[np.ndarray]
-    depth: list[np.ndarray]
+    offsets: list[np.ndarray]
+    penetrating: int
+    max_depth: float
+
+    def at(self, k: int, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Part ``k``'s contacts at frame ``t``: vertex ids (n,), points (n, 3), normals (n, 3)."""
+        span = slice(self.offsets[k][t], self.offsets[k][t + 1])
+        return np.flatnonzero(self.mask[k][t]), self.points[k][span], self.normals[k][span]
 
 
 def friction_pyramid(normals: np.ndarray, references: np.ndarray, mu: float) -> np.ndarray:
@@ -109,20 +146,33 @@ def friction_pyramid(normals: np.ndarray, references: np.ndarray, mu: float) -> 
 def _contacts(
     obj: ArticulatedObject, hand: np.ndarray, part_poses: np.ndarray, p: ScoreParams
 ) -> _Contacts:
-    masks, points, normals, depths = [], [], [], []
+    masks, points, normals, offsets = [], [], [], []
+    penetrating, max_depth = 0, 0.0
+    frames = hand.shape[0]
     for k, part in enumerate(obj.parts):
-        frames = Mesh(part.vertices, part.faces).hand_part_frames(
-            hand,
-            part_poses[:, k],
-            penetration_depth=p.penetration_depth,
-            contact_distance=p.contact_distance,
-            sign="winding",
-        )
-        masks.append(frames.contact)
-        points.append(frames.contact_points)
-        normals.append(frames.contact_normals)
-        depths.append(frames.depth)
-    return _Contacts(masks, points, normals, depths)
+        mesh = part.engine_mesh()  # built once per part, BVH included, then cached
+        mask = np.zeros(hand.shape[:2], dtype=bool)
+        part_points, part_normals = [], []
+        # In chunks of frames: the engine's dense (t, V, 3) outputs stay small on long motions.
+        for start in range(0, frames, _FRAME_CHUNK):
+            stop = min(start + _FRAME_CHUNK, frames)
+            chunk = mesh.hand_part_frames(
+                hand[start:stop],
+                part_poses[start:stop, k],
+                penetration_depth=p.penetration_depth,
+                contact_distance=p.contact_distance,
+                sign="winding",
+            )
+            mask[start:stop] = chunk.contact
+            part_points.append(chunk.contact_points[chunk.contact])  # frame-major, vertex order
+            part_normals.append(chunk.contact_normals[chunk.contact])
+            penetrating += int((chunk.depth > p.penetration_depth).sum())
+            max_depth = max(max_depth, float(chunk.depth.max(initial=0.0)))
+        masks.append(mask)
+        points.append(np.concatenate(part_points) if part_points else np.zeros((0, 3)))
+        normals.append(np.concatenate(part_normals) if part_normals else np.zeros((0, 3)))
+        offsets.append(np.concatenate([[0], np.cumsum(mask.sum(axis=1))]))
+    return _Contacts(masks, points, normals, offsets, penetrating, max_depth)
 
 
 def _world(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -162,17 +212,20 @@ def score_sequence(
 ) -> SequenceScore:
     """Pen / Mov / Art of a hand sequence (T, V, 3) moving an object (T, P, 4, 4)."""
     p = params or ScoreParams()
+    hand = as_float_array(hand, ("T", "V", 3), "hand")
     frames, vertices = hand.shape[:2]
+    part_poses = as_float_array(part_poses, (frames, len(obj.parts), 4, 4), "part_poses")
+    if joint_values is not None:
+        joint_values = as_float_array(joint_values, (frames, "J"), "joint_values")
     contacts = _contacts(obj, hand, part_poses, p)
-    depth = np.stack(contacts.depth)  # (P, T, V)
-    pen_percent = 100.0 * float((depth > p.penetration_depth).sum()) / (frames * vertices)
+    pen_percent = 100.0 * contacts.penetrating / max(frames * vertices, 1)
     touching = np.any(np.stack(contacts.mask), axis=(0, 2))
     floor = _table_height(obj, part_poses)
     mov_frames = _mov(obj, part_poses, contacts, floor, p)
     art_ids, art_frames = _art(obj, part_poses, contacts, floor, joint_values, joint_names, p)
     return SequenceScore(
         pen_percent=pen_percent,
-        max_depth_mm=1e3 * float(depth.max(initial=0.0)),
+        max_depth_mm=1e3 * contacts.max_depth,
         contact_ratio=float(touching.mean()) if frames else 0.0,
         mov=float(mov_frames.mean()) if len(mov_frames) else 0.0,
         art=float(art_frames.mean()) if len(art_frames) else None,
@@ -199,7 +252,9 @@ def _mov(
         size.append(float(np.linalg.norm(r, axis=1).mean()))
     revolute = [j for j in obj.joints if j.kind == "revolute"]
     names = obj.part_names
-    matrices, targets = [], []
+    # (T - 1, P, 3) world angular velocity of each part from frame s to s + 1 (rad/s).
+    spin = angular_displacement(poses[:-1, :, :3, :3], poses[1:, :, :3, :3]) * p.fps
+    matrices, targets, residuals = [], [], []
     for t in range(1, frames - 1):
         rng = np.random.default_rng([p.seed, t])
         columns: list[np.ndarray] = []
@@ -214,8 +269,7 @@ def _mov(
             accel = (com[2] - 2 * com[1] + com[0]) * p.fps**2
             rotation = poses[t, k, :3, :3]
             inertia = rotation @ inertia_body[k] @ rotation.T
-            w_next = Rotation.from_matrix(poses[t + 1, k, :3, :3] @ rotation.T).as_rotvec() * p.fps
-            w_prev = Rotation.from_matrix(rotation @ poses[t - 1, k, :3, :3].T).as_rotvec() * p.fps
+            w_next, w_prev = spin[t, k], spin[t - 1, k]
             w_mean = 0.5 * (w_next + w_prev)
             torque = inertia @ (w_next - w_prev) * p.fps + np.cross(w_mean, inertia @ w_mean)
             target[6 * k : 6 * k + 3] = mass[k] * (accel + np.array([0.0, 0.0, p.gravity]))
@@ -223,17 +277,13 @@ def _mov(
             scale[6 * k : 6 * k + 3] = 1.0 / (mass[k] * p.gravity)
             scale[6 * k + 3 : 6 * k + 6] = 1.0 / (mass[k] * p.gravity * max(size[k], 1e-9))
         # Hand contacts: tangents drawn for every contact, parts in order, vertices in order.
-        hits = [np.flatnonzero(contacts.mask[k][t]) for k in range(len(parts))]
-        references = rng.normal(size=(sum(len(h) for h in hits), 3))
+        hits = [contacts.at(k, t) for k in range(len(parts))]
+        references = rng.normal(size=(sum(len(ids) for ids, _, _ in hits), 3))
         start = 0
-        for k, ids in enumerate(hits):
+        for k, (ids, points, normals) in enumerate(hits):
             if len(ids):
-                edges = friction_pyramid(
-                    contacts.normals[k][t, ids], references[start : start + len(ids)], p.friction
-                )
-                columns.append(
-                    _wrench_columns(k, len(parts), contacts.points[k][t, ids], edges, coms[k])
-                )
+                edges = friction_pyramid(normals, references[start : start + len(ids)], p.friction)
+                columns.append(_wrench_columns(k, len(parts), points, edges, coms[k]))
             start += len(ids)
         for k, part in enumerate(parts):
             world = _world(part.vertices, poses[t, k])
@@ -253,8 +303,11 @@ def _mov(
         matrix = np.concatenate(columns, axis=1) if columns else np.zeros((6 * len(parts), 0))
         matrices.append(matrix * scale[:, None])
         targets.append(target * scale)
-    _, residual = nnls_batch(matrices, np.array(targets))
-    return residual < p.residual_threshold
+        if len(matrices) == _FRAME_CHUNK or t == frames - 2:
+            # Solved in chunks: nnls_batch pads every problem to the widest one.
+            residuals.append(nnls_batch(matrices, np.array(targets))[1])
+            matrices, targets = [], []
+    return np.concatenate(residuals) < p.residual_threshold
 
 
 def _wrench_columns(
@@ -327,9 +380,9 @@ def _art(
             world = _world(obj.parts[k].vertices, poses[t, k])
             radial = (world - origin) - np.outer((world - origin) @ axis, axis)
             lever = float(np.linalg.norm(radial, axis=1).mean())
-            ids = np.flatnonzero(contacts.mask[k][t])
-            points = [contacts.points[k][t, ids], world.mean(axis=0)[None]]
-            forces = [-contacts.normals[k][t, ids], np.array([[0.0, 0.0, -1.0]])]
+            _, touch_points, touch_normals = contacts.at(k, int(t))
+            points = [touch_points, world.mean(axis=0)[None]]
+            forces = [-touch_normals, np.array([[0.0, 0.0, -1.0]])]
             candidates = _table_candidates(world, floor, p)
             if len(candidates):
                 chosen = np.sort(

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from cams.errors import CamsError
+from cams.errors import MotionFileError
+from cams.jobs import run_jobs
 from cams.metrics.params import ScoreParams
 from cams.metrics.physics import score_sequence
 
-__all__ = ["FileScore", "default_workers", "expand", "score_file", "score_files", "summarize"]
+__all__ = ["FileScore", "expand", "score_file", "score_files", "summarize"]
 
 
 @dataclass(frozen=True)
@@ -36,20 +36,30 @@ def score_file(
     params: ScoreParams | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
 ) -> FileScore:
-    """Score one motion file."""
+    """Score one motion file.
+
+    Raises:
+        FileNotFoundError: no file (or, for a MANO motion, no MANO model file).
+        MotionFileError: the file is not a valid motion (the message names it).
+    """
     from cams.motion import hand_vertices, load_motion
 
+    where = os.fspath(path)
     motion = load_motion(path)
+    try:
+        vertices = hand_vertices(motion, mano_dir)
+    except MotionFileError as err:  # the hand does not fit: say which file
+        raise MotionFileError(f"{where}: {err}") from None
     score = score_sequence(
         motion.object,
-        hand_vertices(motion, mano_dir),
+        vertices,
         motion.part_poses,
         motion.joint_values,
         motion.joint_names,
         params,
     )
     return FileScore(
-        file=os.fspath(path),
+        file=where,
         method=motion.method,
         category=motion.object.category,
         pen_percent=score.pen_percent,
@@ -60,50 +70,35 @@ def score_file(
     )
 
 
-def _worker(args: tuple[str, ScoreParams, str | None, bool]) -> FileScore | tuple[str, str]:
-    path, params, mano_dir, single_thread = args
-    if single_thread:  # one engine thread per worker process: the processes fill the cores
-        from cams.geometry import set_num_threads
-
-        set_num_threads(1)
-    try:
-        return score_file(path, params, mano_dir)
-    except (CamsError, OSError) as err:
-        return (path, str(err))
-
-
 def score_files(
     paths: Sequence[str | os.PathLike[str]],
     params: ScoreParams | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
-    workers: int = 1,
+    workers: int | None = 1,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Score many files (in ``workers`` processes); bad files are reported, not fatal.
+    """Score many files in worker processes (:func:`cams.jobs.run_jobs`).
 
-    Returns the report :func:`summarize` builds.
+    A file that fails, for any reason, is reported in ``errors`` and the others are scored.
+
+    Args:
+        paths: motion files, each scored once (see :func:`expand` for folders and duplicates).
+        params: the thresholds; the paper's by default.
+        mano_dir: where MANO is, for motions that name it.
+        workers: processes; ``None`` or 0 for one per core (capped at the cores and files).
+        progress: called with each file's name when it is done.
+
+    Returns:
+        the report :func:`summarize` builds.
     """
-    params = params or ScoreParams()
-    jobs = [
-        (os.fspath(p), params, None if mano_dir is None else os.fspath(mano_dir), workers > 1)
-        for p in paths
-    ]
-    results: list[FileScore | tuple[str, str]] = []
-    if workers <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            results.append(_worker(job))
-            if progress:
-                progress(job[0])
-    else:
-        # "spawn": the engine's and torch's thread pools do not survive a fork.
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            for job, result in zip(jobs, pool.map(_worker, jobs), strict=True):
-                results.append(result)
-                if progress:
-                    progress(job[0])
-    scores = [r for r in results if isinstance(r, FileScore)]
-    errors = [{"file": r[0], "message": r[1]} for r in results if not isinstance(r, FileScore)]
-    return summarize(scores, errors)
+    job = functools.partial(
+        score_file,
+        params=params or ScoreParams(),
+        mano_dir=None if mano_dir is None else os.fspath(mano_dir),
+    )
+    results = run_jobs(job, [os.fspath(p) for p in paths], workers, progress)
+    errors = [{"file": e.item, "message": e.message} for e in results.errors]
+    return summarize(results.values, errors)
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -139,16 +134,26 @@ def summarize(
     }
 
 
-def default_workers() -> int:
-    """The cores this process may use."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
+def expand(paths: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], list[str]]:
+    """The motion files named: files as given, plus the ``*.npz`` inside given folders (sorted).
 
+    Each file counts once, however it was reached (twice on the command line, directly and
+    through its folder, through another spelling of its path or a symbolic link): the first
+    spelling is kept.
 
-def expand(paths: Sequence[Path]) -> list[Path]:
-    """Files given directly, plus the ``*.npz`` inside given folders (sorted)."""
-    out: list[Path] = []
-    for path in paths:
-        out += sorted(path.glob("*.npz")) if path.is_dir() else [path]
-    return out
+    Returns:
+        the files, and one sentence for each folder that holds no ``.npz`` file.
+    """
+    files: list[Path] = []
+    empty: list[str] = []
+    seen: set[str] = set()
+    for given in map(Path, paths):
+        found = sorted(given.glob("*.npz")) if given.is_dir() else [given]
+        if given.is_dir() and not found:
+            empty.append(f"{os.fspath(given)} holds no motion files (*.npz)")
+        for path in found:
+            key = os.path.realpath(path)
+            if key not in seen:
+                seen.add(key)
+                files.append(path)
+    return files, empty

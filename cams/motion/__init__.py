@@ -1,7 +1,9 @@
 """The motion file: one hand-object sequence, as the dataset, the synthesizer and the scorer
-read and write it."""
+read and write it. Importing it does not import torch (only :func:`hand_vertices` does)."""
 
 from cams.motion.format import (
+    HAND_MODELS,
+    HAND_SIDES,
     MOTION_FORMAT,
     MOTION_VERSION,
     HandSpec,
@@ -12,6 +14,8 @@ from cams.motion.format import (
 )
 
 __all__ = [
+    "HAND_MODELS",
+    "HAND_SIDES",
     "MOTION_FORMAT",
     "MOTION_VERSION",
     "HandSpec",
