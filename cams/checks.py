@@ -1,5 +1,6 @@
 """Input checks shared by every public entry point: one helper, one error type per problem."""
 
+import sys
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -43,13 +44,11 @@ def check_shape(array: _Shaped, expected: Sequence[int | str], name: str) -> Non
 
 
 def _to_numpy(value: object, name: str) -> np.ndarray:
-    try:
-        import torch
-
-        if isinstance(value, torch.Tensor):
-            value = value.detach().cpu().numpy()
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
+    # A tensor exists only if torch was imported by someone: look it up instead of importing
+    # torch here, which would cost seconds to every caller that never uses it (the CLI).
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(value, torch.Tensor):
+        value = value.detach().cpu().numpy()
     try:
         return np.asarray(value)
     except (TypeError, ValueError) as err:

@@ -3,18 +3,12 @@
 from pathlib import Path
 from typing import Annotated
 
-import torch
 import typer
-from rich.console import Console
-from rich.table import Table
 
-from cams.geometry import Mesh
-from cams.hand import FINGERS, create_hand_model
-from cams.hand.anatomy import fist_pose
 from cli._options import ManoDirOpt, SideOpt
 
+# Only typer at module level: `cams --help` must not pay for torch, the engine or rich tables.
 app = typer.Typer(help="Inspect the hand models.", no_args_is_help=True)
-out = Console()
 
 
 @app.command()
@@ -27,10 +21,19 @@ def inspect(
     ] = None,
 ) -> None:
     """Load a hand model and print its size, closedness and fingertips."""
+    import torch
+    from rich.console import Console
+    from rich.table import Table
+
+    from cams.geometry import Mesh
+    from cams.hand import FINGERS, create_hand_model
+    from cams.hand.anatomy import fist_pose
+
+    out = Console()
     hand = create_hand_model(model, side, mano_dir, dtype=torch.float64)
     rest = hand(torch.zeros(1, hand.pose_dim, dtype=torch.float64))
     mesh = Mesh(rest.vertices[0].numpy(), hand.faces.numpy())
-    table = Table(title=f"{hand.name} hand ({hand.side})")
+    table = Table(title=f"{hand.label} hand ({hand.side})")
     table.add_column("property")
     table.add_column("value", justify="right")
     table.add_row("vertices / faces", f"{hand.num_vertices:,} / {len(hand.faces):,}")
@@ -50,4 +53,4 @@ def inspect(
             camera = Camera(direction=(0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0))
             images.append(render([Shape(vertices, hand.faces.numpy())], camera, (360, 360)))
         write_png(png, contact_sheet(images, columns=2))
-        out.print(f"wrote {png}")
+        out.print(f"wrote {png}", markup=False, highlight=False)  # a path is not markup

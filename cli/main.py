@@ -1,21 +1,102 @@
-"""The root ``cams`` application and the one place errors become exit codes."""
+"""The root ``cams`` application and the one place errors become exit codes.
 
+Start-up cost matters (``cams --help`` is typed often): this module and the command modules
+import only typer and the standard library at module level; each command imports its
+library (torch, numpy, the Rust engine) in its body, when it runs.
+"""
+
+import contextlib
 import os
 import sys
+import traceback
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import typer
-from rich.console import Console
+from typer.core import TyperGroup
 
 from cams.errors import CamsError, GoalError
 from cli import geometry, hand, objects, score
+from cli._console import print_error, print_note
 
-#: Printed to stderr; stdout carries results only.
-err_console = Console(stderr=True)
+if TYPE_CHECKING:
+    # Typer's vendored click: the context type its group methods are declared with.
+    from typer._click import Context
+
+#: Exit status for bad input (a file, a value): the same as click's usage errors.
+EXIT_BAD_INPUT = 2
+#: Exit status after Ctrl-C: 128 + SIGINT, as a shell reports a process killed by it.
+EXIT_INTERRUPTED = 130
+
+#: Errors about a path the user gave: their input, not a bug, so a sentence and exit code 2.
+_PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+
+
+def _debug() -> bool:
+    """Whether ``CAMS_DEBUG`` asks for tracebacks (any value but empty or 0)."""
+    return os.environ.get("CAMS_DEBUG", "") not in ("", "0")
+
+
+def problems_of(err: BaseException) -> list[str] | None:
+    """The sentences that explain ``err`` to a user, or None when it is a bug (a traceback)."""
+    if isinstance(err, GoalError):
+        return list(err.problems)
+    if isinstance(err, CamsError):  # OutputFileError included
+        return [str(err)]
+    if isinstance(err, _PATH_ERRORS):
+        name = err.filename
+        if err.strerror and isinstance(name, str | bytes | os.PathLike):
+            return [f"{err.strerror}: {os.fsdecode(name)}"]
+        return [str(err)]
+    if isinstance(err, MemoryError):
+        # Raised by the engine or numpy for an input too large for this machine.
+        detail = f" ({err})" if str(err) else ""
+        return [f"not enough memory for this input{detail}; give a smaller one"]
+    return None
+
+
+@contextlib.contextmanager
+def _user_errors() -> Iterator[None]:
+    """Turn bad input and Ctrl-C into one line each and an exit code; let bugs through."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        if _debug():
+            traceback.print_exc()
+        print_note("Interrupted.")
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except (CamsError, MemoryError, *_PATH_ERRORS) as err:
+        problems = problems_of(err)
+        if problems is None or _debug():
+            raise
+        # One line per problem, never re-wrapped; file names printed literally.
+        for problem in problems:
+            print_error(problem)
+        print_note("Set CAMS_DEBUG=1 to see the traceback.")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+
+
+class _CamsGroup(TyperGroup):
+    """The root group: parses and runs every command under :func:`_user_errors`.
+
+    Here rather than only around ``app()``, so that Typer's test runner sees the same
+    behaviour, and because Typer turns Ctrl-C into a silent exit before a caller could see it.
+    """
+
+    def make_context(self, *args: Any, **kwargs: Any) -> "Context":
+        with _user_errors():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx: "Context") -> Any:
+        with _user_errors():
+            return super().invoke(ctx)
 
 
 def make_app() -> typer.Typer:
+    """The ``cams`` application with every command group."""
     app = typer.Typer(
         name="cams",
+        cls=_CamsGroup,
         help="CAMS: hand-object manipulation synthesis with a Rust geometry engine.",
         no_args_is_help=True,
         pretty_exceptions_enable=False,
@@ -34,16 +115,10 @@ app = make_app()
 def main() -> None:
     """Entry point of the ``cams`` console script."""
     try:
-        app(standalone_mode=True)
-    except (CamsError, FileNotFoundError) as err:
-        if os.environ.get("CAMS_DEBUG"):
-            raise
-        # One line per problem, never re-wrapped: scripts and tests read these sentences.
-        problems = err.problems if isinstance(err, GoalError) else [str(err)]
-        for problem in problems:
-            err_console.print(f"[bold red]Error:[/] {problem}", highlight=False, soft_wrap=True)
-        err_console.print("Set CAMS_DEBUG=1 to see the traceback.", style="dim")
-        sys.exit(2)
+        with _user_errors():  # also Ctrl-C while Typer builds the command, before it parses
+            app()
+    except typer.Exit as stop:  # raised here outside Typer, which would make it an exit code
+        sys.exit(stop.exit_code)
 
 
 if __name__ == "__main__":
