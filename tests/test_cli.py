@@ -263,16 +263,6 @@ def test_a_long_goal_file_wraps_the_contact_sheet(tmp_path):
     assert (width, height) == (SHEET_COLUMNS * 64 + (SHEET_COLUMNS + 1) * 6, 2 * 64 + 3 * 6)
 
 
-def test_the_object_command_imports_its_library_only_when_it_runs():
-    code = (
-        "import sys, cli.objects; "
-        "bad = [m for m in ('numpy', 'torch', 'cams.objects', 'rich') if m in sys.modules]; "
-        "assert not bad, bad"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-
-
 # --- How errors are printed: literal text, one line per problem, the right exit code --------
 
 

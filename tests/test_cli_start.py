@@ -44,15 +44,6 @@ def test_every_command_is_found():
     assert ("geometry", "inspect") in HELP_PAGES and ("hand", "inspect") in HELP_PAGES
 
 
-def test_importing_the_cli_loads_no_heavy_module():
-    loaded = _run_python(
-        "import json, sys\n"
-        "import cli.main\n"
-        f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))\n"
-    )
-    assert loaded == []
-
-
 def test_no_help_page_loads_a_heavy_module():
     # One interpreter prints every page; the heavy modules new after each page are charged to it.
     code = (

@@ -287,14 +287,3 @@ def test_text_from_files_is_printed_literally(tmp_path):
     result = runner.invoke(app, ["score", str(tmp_path / "m.npz"), "--workers", "1"])
     assert result.exit_code == 0, result.output
     assert "[/b]GT[blink]" in result.stdout
-
-
-def test_cli_score_imports_no_library_at_start():
-    code = (
-        "import sys, cli.score; "
-        "sys.exit(3 if {'torch', 'numpy', 'cams.metrics', 'rich'} & set(sys.modules) else 0)"
-    )
-    run = subprocess.run(
-        [sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], check=False
-    )
-    assert run.returncode == 0

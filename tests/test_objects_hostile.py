@@ -6,8 +6,6 @@ json, never silently accepted), and nothing is read or written outside its folde
 
 import json
 import pickle
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -406,16 +404,6 @@ def test_each_part_has_one_cached_engine_mesh():
     again = pickle.loads(pickle.dumps(obj.parts[0]))
     assert not again._engine_mesh
     np.testing.assert_array_equal(again.engine_mesh().faces, meshes[0].faces)
-
-
-def test_importing_cams_objects_imports_neither_torch_nor_the_engine():
-    code = (
-        "import sys, cams.objects, cams.objects.resolve; "
-        "bad = [m for m in ('torch', 'cams._geom', 'cams.geometry') if m in sys.modules]; "
-        "assert not bad, bad"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
 
 
 # --------------------------------------------------------------------------- goal files

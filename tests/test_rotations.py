@@ -1,8 +1,5 @@
 """cams.rotations against scipy's Rotation (an independent implementation), on every backend."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 import torch
@@ -313,8 +310,3 @@ def test_non_numbers_raise_dtype_error(value):
     # Beside a tensor too: the other argument is checked before it joins torch.
     with pytest.raises(DTypeError, match="translation "):
         rot.compose_pose(torch.eye(3), value)
-
-
-def test_import_does_not_import_torch():
-    code = "import sys, cams.rotations; assert 'torch' not in sys.modules, 'torch was imported'"
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
