@@ -73,7 +73,8 @@ def as_float_array(
     array = np.ascontiguousarray(array, dtype=np.float64)
     if finite and not np.isfinite(array).all():
         bad = np.argwhere(~np.isfinite(array))[0]
-        raise InvalidInputError(f"{name}{list(bad)} is not finite (NaN or inf)")
+        # tolist(): plain ints; numpy 2 would print list(bad) as [np.int64(0), ...].
+        raise InvalidInputError(f"{name}{bad.tolist()} is not finite (NaN or inf)")
     return array
 
 

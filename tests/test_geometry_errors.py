@@ -175,3 +175,23 @@ def test_missing_and_unreadable_mesh_files(tmp_path):
     good = tmp_path / "box.obj"
     trimesh.creation.box().export(good)
     assert Mesh.load(good).is_closed
+
+
+def test_a_non_finite_value_is_named_by_plain_indices(tetra):
+    # numpy 2 printed the index as [np.int64(1), np.int64(2)], which is no sentence for a user.
+    points = np.zeros((3, 3))
+    points[1, 2] = np.nan
+    with pytest.raises(InvalidInputError) as info:
+        tetra.signed_distance(points)
+    assert "[1, 2] is not finite (NaN or inf)" in str(info.value)
+    assert "np." not in str(info.value)
+
+
+def test_an_invalid_mesh_file_is_named_in_the_error(tmp_path):
+    # `cams geometry inspect a.obj b.obj` said "vertex 0 has a non-finite coordinate" without
+    # saying which of the files holds it.
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\n")
+    with pytest.raises(InvalidMeshError, match="non-finite") as info:
+        Mesh.load(bad)
+    assert str(bad) in str(info.value)

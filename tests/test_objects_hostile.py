@@ -393,6 +393,20 @@ def test_objects_refuse_unknown_categories_and_non_rigid_poses():
         Joint("j", "revolute", "a", "b", np.eye(4), [1.0, 0, 0], 0.0, np.nan)
 
 
+def test_joint_limits_too_large_to_rotate_by_are_refused(tmp_path, recwarn):
+    # lower="-1e300" upper="1e300" passed the finiteness check, then the example goal's pose
+    # was NaN and `cams object render` crashed with a traceback.
+    with pytest.raises(InvalidInputError, match=r"limits \[-1e\+300, 1e\+300\] are too large"):
+        Joint("j", "revolute", "a", "b", np.eye(4), [1.0, 0, 0], -1e300, 1e300)
+    huge = _joint().replace('lower="0" upper="1"', 'lower="0" upper="1e200"')
+    with pytest.raises(ModelFileError, match="too large to rotate by") as info:
+        load_urdf(_urdf(tmp_path, huge))
+    assert "r.urdf" in str(info.value)  # names the file, as the reader's own checks do
+    Joint("j", "revolute", "a", "b", np.eye(4), [1.0, 0, 0], -1e16, 1e16)  # large, still usable
+    Joint("j", "fixed", "a", "b", np.eye(4), [1.0, 0, 0], -1e300, 1e300)  # fixed: not rotated
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_each_part_has_one_cached_engine_mesh():
     obj = generate("laptop", 1)
     meshes = obj.engine_meshes()
@@ -501,6 +515,19 @@ def test_goal_files_are_bounded(laptop):
 def test_bad_goal_values_are_one_sentence_each(laptop, document, match):
     with pytest.raises(GoalError, match=match):
         parse_goals(document, laptop)
+
+
+def test_numbers_too_large_for_a_finite_pose_are_one_sentence(laptop, recwarn):
+    # Finite in the file, but the rotation of 1e300 rad and offsets adding up past 1e308 made
+    # NaN and inf poses that crashed the renderer with a traceback.
+    huge_angle = _stage({"root_pose": {"position": [0, 0, 0], "axis_angle": [1e300, 0, 0]}})
+    far = {"root_pose": {"offset": {"position": [1e308, 0, 0]}}}
+    adding_up = {"stages": [{"name": n, "frames": 5, "end": far} for n in ("a", "b")]}
+    for document, where in ((huge_angle, "stage 'open'"), (adding_up, "stage 'b'")):
+        with pytest.raises(GoalError) as info:
+            parse_goals(document, laptop)
+        assert info.value.problems == [f"{where}: root_pose values too large to make a finite pose"]
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 
 def test_write_goals_is_atomic(laptop, tmp_path):

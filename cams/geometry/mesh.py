@@ -18,7 +18,7 @@ from cams.constants import (
     ROTATION_TOLERANCE,
     WINDING_NUMBER_INSIDE,
 )
-from cams.errors import InvalidInputError
+from cams.errors import InvalidInputError, InvalidMeshError
 from cams.geometry.contact import ContactPatch, ContactProjection
 from cams.geometry.metrics import HandPartFrames
 from cams.geometry.sdf import SignedDistance
@@ -92,7 +92,11 @@ class Mesh:
             FileNotFoundError: no file at ``path``.
             InvalidMeshError: the file holds no triangles, or they are invalid.
         """
-        return cls(*read_mesh_file(path))
+        vertices, faces = read_mesh_file(path)
+        try:
+            return cls(vertices, faces)
+        except InvalidMeshError as err:  # name the file: a command may load several
+            raise InvalidMeshError(f"{os.fspath(path)!r}: {err}") from None
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """The cleaned mesh as a :class:`trimesh.Trimesh` (no further processing)."""

@@ -310,7 +310,13 @@ def _state(
         joints[name] = float(value)
     root_pose = previous.root_pose
     if "root_pose" in raw:
-        root_pose = _root_pose(raw["root_pose"], where, problems, previous.root_pose)
+        # Finite numbers can still overflow (an angle of 1e300, offsets adding up past 1e308):
+        # the pose they make is checked, not only the numbers, and numpy's warnings kept quiet.
+        with np.errstate(over="ignore", invalid="ignore"):
+            root_pose = _root_pose(raw["root_pose"], where, problems, previous.root_pose)
+        if not np.isfinite(root_pose).all():
+            problems.append(f"{where}: root_pose values too large to make a finite pose")
+            root_pose = previous.root_pose
     return State(joints, root_pose)
 
 

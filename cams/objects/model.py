@@ -219,6 +219,15 @@ class Joint:
         if self.kind == "revolute" and not lower <= upper:
             raise InvalidInputError(f"joint {self.name!r}: lower limit {lower} > upper {upper}")
         axis /= norm
+        if self.kind == "revolute":
+            # Finite limits can still be too large to rotate by (1e300 rad overflows to NaN).
+            with np.errstate(over="ignore", invalid="ignore"):
+                extremes = axis_angle_to_matrix(np.outer([lower, upper], axis))
+            if not np.isfinite(extremes).all():
+                raise InvalidInputError(
+                    f"joint {self.name!r}: the limits [{lower:g}, {upper:g}] are too large to "
+                    "rotate by"
+                )
         for array in (axis, origin):
             array.setflags(write=False)
         object.__setattr__(self, "axis", axis)

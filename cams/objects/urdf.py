@@ -462,16 +462,19 @@ class _UrdfReader:
             raise self.error(f"joint {name!r} <axis> is zero: a {kind} joint needs a direction")
         if axis is None:
             axis = np.array([1.0, 0.0, 0.0])  # the URDF default
-        return Joint(
-            name,
-            "fixed" if kind == "fixed" else "revolute",
-            ends[0],
-            ends[1],
-            origin,
-            axis,
-            lower,
-            upper,
-        )
+        try:
+            return Joint(
+                name,
+                "fixed" if kind == "fixed" else "revolute",
+                ends[0],
+                ends[1],
+                origin,
+                axis,
+                lower,
+                upper,
+            )
+        except InvalidInputError as err:  # the joint's own checks: say which file
+            raise self.error(str(err)) from None
 
 
 def _declared_package(folder: Path) -> str | None:
