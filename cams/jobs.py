@@ -261,6 +261,10 @@ def _job_error(name: str, err: Exception) -> JobError:
     if isinstance(err, MemoryError):
         detail = f" ({err})" if str(err) else ""
         message = f"not enough memory{detail}"
+    elif type(err).__name__ == "OutOfMemoryError" or _is_torch_allocation_failure(err):
+        # torch's CPU allocator raises a RuntimeError, CUDA an OutOfMemoryError: both are a
+        # machine too small for this input, not a bug.
+        message = "not enough memory (torch could not allocate a tensor)"
     elif isinstance(err, OSError) and err.strerror and err.filename is not None:
         message = f"{err.strerror}: {os.fsdecode(err.filename)}"
     elif isinstance(err, CamsError | OSError):
@@ -271,3 +275,10 @@ def _job_error(name: str, err: Exception) -> JobError:
     if name not in message:
         message = f"{name}: {message}"
     return JobError(name, type(err).__name__, message)
+
+
+def _is_torch_allocation_failure(err: Exception) -> bool:
+    text = str(err)
+    return isinstance(err, RuntimeError) and (
+        "DefaultCPUAllocator" in text or "can't allocate memory" in text
+    )

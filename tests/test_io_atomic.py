@@ -59,6 +59,9 @@ def test_an_unwritable_place_is_one_sentence(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(OutputFileError, match="cannot write") as info:
         write_text_atomic(tmp_path / "file" / "below.txt", "x")  # a file where a folder should be
+    assert "a file stands where one of its folders should be" in str(info.value)
+    with pytest.raises(OutputFileError, match="a file stands where"):
+        write_text_atomic(tmp_path / "file" / "deeper" / "below.txt", "x")
     assert isinstance(info.value, CamsError) and isinstance(info.value, OSError)
     with pytest.raises(OutputFileError, match="cannot write"):
         write_text_atomic("/proc/cams-cannot-write-here.txt", "x")

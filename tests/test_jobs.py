@@ -176,3 +176,18 @@ def test_ctrl_c_stops_the_batch_once_and_quietly(tmp_path, when):
     assert process.returncode == 130, err
     assert out == "interrupted\n"
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+def _torch_job(size: int):
+    import torch
+
+    return torch.empty(size, dtype=torch.uint8).numel()
+
+
+def test_a_torch_allocation_failure_reads_as_not_enough_memory():
+    # torch's CPU allocator raises a RuntimeError "[enforce fail at alloc_cpu.cpp ...]".
+    results = run_jobs(_torch_job, [2**50, 8], workers=1, label=str)
+    failed, fine = results.outcomes
+    assert isinstance(failed, JobError) and failed.kind == "RuntimeError"
+    assert failed.message == f"{2**50}: not enough memory (torch could not allocate a tensor)"
+    assert fine == 8

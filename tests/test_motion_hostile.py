@@ -60,6 +60,11 @@ def _refused(path, match):
         ({"hand_model": np.array("built-in")}, r"unknown hand 'built-in'.*\['builtin', 'mano'\]"),
         ({"seed": np.array("zero")}, "seed must hold whole numbers"),
         ({"joint_names": np.array([b"lid_hinge"])}, "joint_names must hold text, got bytes"),
+        ({"joint_values": np.full((8, 1), 100.0)}, r"'lid_hinge' is 100 rad at frame 0, outside"),
+        (
+            {"joint_names": np.array(["lid_hinge"] * 2), "joint_values": np.zeros((8, 2))},
+            r"names \['lid_hinge'\] more than once",
+        ),
     ],
 )
 def test_every_wrong_field_is_one_sentence(saved, changes, match):

@@ -399,7 +399,7 @@ def test_joint_limits_too_large_to_rotate_by_are_refused(tmp_path, recwarn):
     with pytest.raises(InvalidInputError, match=r"limits \[-1e\+300, 1e\+300\] are too large"):
         Joint("j", "revolute", "a", "b", np.eye(4), [1.0, 0, 0], -1e300, 1e300)
     huge = _joint().replace('lower="0" upper="1"', 'lower="0" upper="1e200"')
-    with pytest.raises(ModelFileError, match="too large to rotate by") as info:
+    with pytest.raises(ModelFileError, match=r"holds a number beyond ±1e\+06") as info:
         load_urdf(_urdf(tmp_path, huge))
     assert "r.urdf" in str(info.value)  # names the file, as the reader's own checks do
     Joint("j", "revolute", "a", "b", np.eye(4), [1.0, 0, 0], -1e16, 1e16)  # large, still usable
@@ -441,8 +441,56 @@ def test_a_deeply_nested_goal_file_is_one_sentence(laptop, tmp_path):
     with pytest.raises(GoalError, match="nested too deeply"):
         load_goals(tmp_path / "deep.json", laptop)
     (tmp_path / "long.json").write_text('{"version": 1' + "0" * 5000 + "}")
-    with pytest.raises(GoalError, match="not valid JSON"):
+    with pytest.raises(GoalError, match="ordinary numbers") as info:
         load_goals(tmp_path / "long.json", laptop)
+    assert "set_int_max_str_digits" not in str(info.value)  # Python's advice is not ours
+
+
+def test_a_key_given_twice_is_refused(laptop, tmp_path):
+    # JSON keeps the last of two equal keys: a misspelt duplicate would win without a word.
+    (tmp_path / "twice.json").write_text(
+        '{"stages": [{"name": "open", "frames": 5, "frames": 50, "end": {}}]}'
+    )
+    with pytest.raises(GoalError, match="names the key 'frames' twice"):
+        load_goals(tmp_path / "twice.json", laptop)
+
+
+def test_a_goal_position_farther_than_any_table_is_one_sentence(laptop):
+    far = {"root_pose": {"position": [1e300, 0.0, 0.0], "axis_angle": [0.0, 0.0, 0.0]}}
+    with pytest.raises(GoalError, match="more than 1000 m from the origin"):
+        parse_goals(_stage(far), laptop)
+
+
+@pytest.mark.parametrize(
+    ("joint", "scale", "match"),
+    [
+        (_joint(origin='xyz="1e300 0 0"'), "", r"holds a number beyond ±1e\+06"),
+        (_joint(axis='xyz="1e308 1e308 0"'), "", r"holds a number beyond ±1e\+06"),
+        ("", ' scale="1e300 1 1"', r"holds a number beyond ±1e\+06"),
+        (_joint(origin='xyz="2000 0 0"'), "", "more than 1000 m from the origin"),
+        ("", ' scale="1e5 1e5 1e5"', "more than 1000 m from the part's origin"),
+    ],
+)
+def test_huge_finite_urdf_numbers_are_one_sentence_without_warnings(tmp_path, joint, scale, match):
+    # pytest turns warnings into errors here, so numpy's overflow warnings would fail too.
+    with pytest.raises((ModelFileError, InvalidInputError), match=match):
+        load_urdf(_urdf(tmp_path, joint, scale=scale))
+
+
+def test_a_root_pose_farther_than_any_table_is_one_sentence(tmp_path):
+    far = "1 0 0 2000 0 1 0 0 0 0 1 0 0 0 0 1"
+    with pytest.raises((ModelFileError, InvalidInputError), match="more than 1000 m"):
+        load_urdf(_urdf(tmp_path, cams=f'category="laptop" root_pose="{far}"'))
+
+
+def test_the_example_task_that_does_not_fit_says_to_give_goals(tmp_path):
+    from cams.objects import load_mesh_object
+    from cams.objects.examples import example_goals
+
+    BOX.export(tmp_path / "box.obj")
+    with pytest.raises(GoalError) as info:
+        example_goals(load_mesh_object(tmp_path / "box.obj", category="laptop"))
+    assert info.value.problems[-1].endswith("(--goals on the command line)")
 
 
 def test_every_unknown_key_is_reported(laptop):
@@ -523,10 +571,14 @@ def test_numbers_too_large_for_a_finite_pose_are_one_sentence(laptop, recwarn):
     huge_angle = _stage({"root_pose": {"position": [0, 0, 0], "axis_angle": [1e300, 0, 0]}})
     far = {"root_pose": {"offset": {"position": [1e308, 0, 0]}}}
     adding_up = {"stages": [{"name": n, "frames": 5, "end": far} for n in ("a", "b")]}
-    for document, where in ((huge_angle, "stage 'open'"), (adding_up, "stage 'b'")):
-        with pytest.raises(GoalError) as info:
-            parse_goals(document, laptop)
-        assert info.value.problems == [f"{where}: root_pose values too large to make a finite pose"]
+    with pytest.raises(GoalError) as info:
+        parse_goals(huge_angle, laptop)
+    assert info.value.problems == ["stage 'open': root_pose values too large to make a finite pose"]
+    with pytest.raises(GoalError) as info:
+        parse_goals(adding_up, laptop)
+    assert info.value.problems == [
+        f"stage '{n}': root_pose puts the object more than 1000 m from the origin" for n in "ab"
+    ]
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 

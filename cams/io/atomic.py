@@ -66,6 +66,10 @@ def _atomic_write(target: Path, mode: str) -> Iterator[IO[Any]]:
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         handle, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    except (FileExistsError, NotADirectoryError):
+        raise OutputFileError(
+            f"cannot write {where!r}: a file stands where one of its folders should be"
+        ) from None
     except OSError as err:
         raise OutputFileError(f"cannot write {where!r}: {_why(err)}") from None
     try:

@@ -57,6 +57,7 @@ from cams.constants import (
     MAX_MOTION_FILE_BYTES,
     MAX_MOTION_FRAMES,
     MOTION_FPS,
+    MOTION_JOINT_LIMIT_TOLERANCE,
 )
 from cams.errors import CamsError, MotionFileError
 from cams.io.atomic import atomic_write
@@ -174,13 +175,28 @@ def _check(m: Motion, where: str) -> None:
             f"{where}: unknown hand {m.hand.model!r} / {m.hand.side!r}; a motion names a hand "
             f"model in {list(HAND_MODELS)} and a side in {list(HAND_SIDES)}"
         )
-    revolute = {j.name for j in m.object.revolute_joints}
+    revolute = {j.name: j for j in m.object.revolute_joints}
     unknown = [name for name in m.joint_names if name not in revolute]
     if unknown:
         raise MotionFileError(
             f"{where}: joint_names {unknown} are not revolute joints of the object "
             f"(it has {sorted(revolute)})"
         )
+    twice = sorted({name for name in m.joint_names if m.joint_names.count(name) > 1})
+    if twice:
+        raise MotionFileError(f"{where}: joint_names names {twice} more than once")
+    for k, name in enumerate(m.joint_names):
+        joint, values = revolute[name], m.joint_values[:, k]
+        outside = np.flatnonzero(
+            (values < joint.lower - MOTION_JOINT_LIMIT_TOLERANCE)
+            | (values > joint.upper + MOTION_JOINT_LIMIT_TOLERANCE)
+        )
+        if len(outside):
+            frame = int(outside[0])
+            raise MotionFileError(
+                f"{where}: joint {name!r} is {values[frame]:.4g} rad at frame {frame}, outside "
+                f"its limits [{joint.lower:.4g}, {joint.upper:.4g}]"
+            )
     bounds = m.stage_boundaries
     if bounds[0] != 0 or bounds[-1] != t - 1 or np.any(np.diff(bounds) <= 0):
         raise MotionFileError(

@@ -9,6 +9,7 @@ import json
 from importlib import resources
 from typing import Any
 
+from cams.errors import GoalError
 from cams.objects.goals import GoalSequence, parse_goals
 from cams.objects.model import CATEGORIES, ArticulatedObject
 
@@ -36,5 +37,19 @@ def example_goal_document(category: str) -> dict[str, Any]:
 
 
 def example_goals(obj: ArticulatedObject) -> GoalSequence:
-    """The example task of ``obj``'s category, checked against ``obj``."""
-    return parse_goals(example_goal_document(obj.category), obj)
+    """The example task of ``obj``'s category, checked against ``obj``.
+
+    Raises:
+        GoalError: the example does not fit ``obj`` (e.g. a rigid mesh given an articulated
+            category): the problems, then a last one that says to give a goal file.
+    """
+    try:
+        return parse_goals(example_goal_document(obj.category), obj)
+    except GoalError as err:
+        raise GoalError(
+            [
+                *err.problems,
+                f"the {obj.category} example task does not fit this object; give a goal "
+                "file for it (--goals on the command line)",
+            ]
+        ) from None

@@ -37,6 +37,7 @@ import numpy as np
 
 from cams.constants import (
     GOAL_JOINT_LIMIT_TOLERANCE,
+    MAX_COORDINATE,
     MAX_GOAL_FRAMES,
     MAX_GOAL_STAGES,
     PART_POSE_JOINT_TOLERANCE,
@@ -136,14 +137,35 @@ def load_goals(path: str | os.PathLike[str], obj: ArticulatedObject) -> GoalSequ
         raise FileNotFoundError(f"no goal file at {os.fspath(path)!r}")
     where = repr(os.fspath(path))
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError) as err:  # JSONDecodeError, and too-long integers
+        data = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_unique_keys)
+    except _DuplicateKeyError as err:
+        raise GoalError([f"{where} names the key {err.key!r} twice in one object"]) from None
+    except json.JSONDecodeError as err:
         raise GoalError([f"{where} is not valid JSON: {err}"]) from None
+    except (ValueError, UnicodeDecodeError):  # an integer with thousands of digits, bad UTF-8
+        raise GoalError([f"{where} is not a UTF-8 JSON file of ordinary numbers"]) from None
     except RecursionError:
         raise GoalError([f"{where} is nested too deeply to be a goal file"]) from None
     except OSError as err:
         raise GoalError([f"cannot read {where}: {err.strerror or err}"]) from None
     return parse_goals(data, obj)
+
+
+class _DuplicateKeyError(ValueError):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object's pairs as a dict; a key given twice is refused (JSON itself keeps the last,
+    so a typo'd duplicate would silently win)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKeyError(key)
+        out[key] = value
+    return out
 
 
 def write_goals(goals: GoalSequence, path: str | os.PathLike[str]) -> None:
@@ -316,6 +338,11 @@ def _state(
             root_pose = _root_pose(raw["root_pose"], where, problems, previous.root_pose)
         if not np.isfinite(root_pose).all():
             problems.append(f"{where}: root_pose values too large to make a finite pose")
+            root_pose = previous.root_pose
+        elif np.abs(root_pose[:3, 3]).max() > MAX_COORDINATE:
+            problems.append(
+                f"{where}: root_pose puts the object more than {MAX_COORDINATE:g} m from the origin"
+            )
             root_pose = previous.root_pose
     return State(joints, root_pose)
 

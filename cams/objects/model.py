@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cams.constants import ROTATION_TOLERANCE
+from cams.constants import MAX_COORDINATE, ROTATION_TOLERANCE
 from cams.errors import InvalidInputError, InvalidMeshError
 from cams.rotations import axis_angle_to_matrix
 
@@ -57,6 +57,8 @@ def rigid_pose_problem(pose: np.ndarray) -> str | None:
     error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
     if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
         return f"its 3x3 block is not a rotation (off by {error:.3g})"
+    if np.abs(pose[:3, 3]).max() > MAX_COORDINATE:
+        return f"its translation is more than {MAX_COORDINATE:g} m from the origin"
     return None
 
 
@@ -158,6 +160,11 @@ def _part_arrays(name: str, vertices: object, faces: object) -> tuple[np.ndarray
     if not np.isfinite(v).all():
         raise InvalidMeshError(
             f"part {name!r}: vertex {int(np.argmin(np.isfinite(v).all(1)))} is not finite"
+        )
+    if np.abs(v).max() > MAX_COORDINATE:
+        raise InvalidMeshError(
+            f"part {name!r}: vertex {int(np.abs(v).max(axis=1).argmax())} is more than "
+            f"{MAX_COORDINATE:g} m from the part's origin (a mesh in millimetres needs a scale)"
         )
     if f_raw.ndim != 2 or f_raw.shape[1:] != (3,) or len(f_raw) == 0:
         raise InvalidMeshError(

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cams.constants import MAX_URDF_LINKS
+from cams.constants import MAX_FILE_NUMBER, MAX_URDF_LINKS
 from cams.errors import InvalidInputError, InvalidMeshError, ModelFileError, OutputFileError
 from cams.io.meshfile import read_mesh_file
 from cams.objects.model import (
@@ -304,6 +304,10 @@ class _UrdfReader:
             )
         if not np.isfinite(values).all():
             raise self.error(f"{what} {attribute}={quoted} must be finite numbers")
+        if np.abs(values).max(initial=0.0) > MAX_FILE_NUMBER:
+            raise self.error(
+                f"{what} {attribute}={quoted} holds a number beyond ±{MAX_FILE_NUMBER:g}"
+            )
         return values
 
     def origin(self, element: ET.Element | None, what: str) -> np.ndarray:
