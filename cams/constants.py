@@ -99,3 +99,60 @@ MAX_MODEL_ARRAY_ELEMENTS = 2**25
 
 #: The largest mesh file CAMS reads (bytes); a 1M-triangle binary STL is about 50 MB.
 MAX_MESH_FILE_BYTES = 512 * 2**20
+
+# Fitting a hand to targets (cams.fitting).
+#: Starting a fit, each anatomical angle is clamped this fraction of its joint's range inside
+#: the limits before the logit (dimensionless): a joint on its limit keeps a usable gradient.
+FIT_LIMIT_INSET = 0.02
+#: Width of the Gaussian that weights a tip segment's vertices by their distance from its
+#: closest vertex in the patch attraction (metres; the released FitContact's 2 mm).
+FIT_CONTACT_SIGMA = 0.002
+#: The penetration term pushes hand vertices out until they are this far outside (metres):
+#: small, so a pad pressed onto a surface stays in contact (CONTACT_DISTANCE).
+FIT_PENETRATION_MARGIN = 0.0005
+#: A finger's pad: tip-segment vertices between these fractions of the way from the distal
+#: joint to the fingertip (dimensionless), the palmar side of the distal phalanx below the tip.
+FIT_PAD_BAND = (0.35, 0.8)
+#: The pad point is the mean of this many of the pad band's most palmar vertices (count).
+FIT_PAD_VERTICES = 3
+
+# The built-in demonstration dataset (cams.dataset).
+#: Largest jitter radius a grasp-mode contact template may ask for (metres): more is another
+#: grasp, not the same one placed differently.
+GRASP_MAX_REGION = 0.03
+#: A template matched onto an instance may land at most this far from where it points
+#: (metres); farther, the template does not fit the instance's shape.
+GRASP_TEMPLATE_MAX_OFFSET = 0.03
+#: A mode's palm normal and finger direction may depart from right angles by this much
+#: (largest |cosine| between them, dimensionless).
+GRASP_PALM_ORTHOGONALITY = 0.1
+#: A solved finger pad sits this far outside its contact point, along the surface normal
+#: (metres): the fitting's penetration margin keeps vertices about as far out.
+DATASET_PAD_STANDOFF = 0.001
+#: Distance of the start hand H0 from the grasp (metres, a range): a reach of 30-50 cm.
+DATASET_REACH = (0.25, 0.40)
+#: How far the start hand is turned from its grasp orientation (degrees, a range).
+DATASET_START_TURN = (15.0, 40.0)
+#: The reach homes in along the palm's facing direction from this far behind the grasp
+#: (metres): the Bezier control point of the wrist's path.
+DATASET_APPROACH_BACKOFF = 0.08
+#: The penetration term's broad phase keeps the hand vertices within this distance of each
+#: part's box (metres) and re-selects them only once some vertex has moved farther: the result
+#: is exact, the selection is not redone at every step.
+FIT_BROAD_PHASE_SLACK = 0.01
+
+# Magnitudes (objects, goals and the files they come from).
+#: Farthest any object vertex, joint origin or root pose may be from the origin (metres):
+#: objects sit on a table, so more is a unit mistake or garbage (and squares of 1e300 overflow).
+MAX_COORDINATE = 1e3
+#: Largest magnitude of any number read from a URDF (dimensionless): scales, angles, positions.
+MAX_FILE_NUMBER = 1e6
+
+#: A motion's joint values may pass their joint's limits by this much (radians): captured or
+#: imported data rounds; more means the values and the object disagree.
+MOTION_JOINT_LIMIT_TOLERANCE = 0.01
+#: Adam's averaging factors (gradient, squared gradient) in cams.fitting.fit (dimensionless).
+#: torch's default 0.999 remembers the large gradients of the first steps for a thousand steps,
+#: so the last millimetres are approached with tiny steps; 0.95 converged tip targets to under
+#: 1 mm in 300 steps where 0.999 left 3 mm (tests/test_fitting_fit.py).
+FIT_ADAM_BETAS = (0.9, 0.95)
