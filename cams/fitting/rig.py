@@ -1,0 +1,146 @@
+"""What the fitting layer needs of a :class:`~cams.hand.HandModel`, precomputed once.
+
+:class:`HandRig` poses the hand from what the optimisers vary: the global rotation (a matrix,
+from its 6D form) and the finger joints' anatomical angles, turned into local rotation matrices
+here and posed by the model's own lean pass, :meth:`~cams.hand.HandModel.pose_rotations` (no
+rotation goes through axis-angle and back at every step; the shaped rest hand is computed once
+per fit; only the vertices a fit needs are skinned: the tips and pads for target terms, every
+vertex only when penetration is checked).
+
+It also holds what the loss terms need to know about the hand: each finger's tip vertex, its
+tip segment's vertices, its pad (the palmar side of the distal phalanx) and the pad's normal.
+Fingers are in CAMS order (thumb, index, middle, ring, little); positions in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from cams.constants import FIT_PAD_BAND, FIT_PAD_VERTICES
+from cams.errors import InvalidInputError
+from cams.hand.anatomy import anatomical_frames, anatomical_rotations, joint_limits
+from cams.hand.model import FINGER_JOINTS, FINGERS, HandModel, RestHand
+
+__all__ = ["FINGER_JOINTS_21", "HandRig", "RestHand", "RigOutput", "anatomical_rotations"]
+
+#: Per finger (CAMS order), its MCP, PIP, DIP and tip indices in the 21-joint order.
+FINGER_JOINTS_21 = tuple(tuple(1 + 4 * f + k for k in range(4)) for f in range(len(FINGERS)))
+
+
+@dataclass(frozen=True)
+class RigOutput:
+    """A posed hand, as much of it as was asked for.
+
+    Attributes:
+        joints: (B, 21, 3) world positions, :data:`cams.hand.JOINT_NAMES_21` order.
+        vertices: (B, N, 3) world positions of the vertices asked for (all V by default).
+        rotations: (B, 16, 3, 3) world rotation of each joint's frame (MANO joint order).
+    """
+
+    joints: torch.Tensor
+    vertices: torch.Tensor
+    rotations: torch.Tensor
+
+
+class HandRig:
+    """What the fitting layer needs of a hand model, precomputed once.
+
+    Args:
+        model: a :class:`~cams.hand.HandModel` with a 48-value pose (no PCA) whose pose 0 is the
+            flat hand (``flat_hand_mean=True``, the default), as the anatomical frames assume.
+
+    Attributes:
+        model: the model.
+        frames: (15, 3, 3) anatomical frames of joints 1..15.
+        lower, upper: (15, 3) joint limits (twist, spread, bend), radians.
+        tip_ids: (5,) fingertip vertex per finger.
+        pad_ids: (5, FIT_PAD_VERTICES) vertices whose mean is each finger's pad point.
+        pad_rest_normals: (5, 3) the pads' outward (palmar) normal at rest, model frame: the
+            distal joint's palmar axis, which its world rotation carries along.
+        segment_ids: (5, M) each finger's tip-segment vertices, padded by repeating the first.
+        segment_mask: (5, M) bool, False on the padding.
+    """
+
+    def __init__(self, model: HandModel) -> None:
+        if model.use_pca or not model.flat_hand_mean:
+            raise InvalidInputError(
+                "fitting needs a hand model with a 48-value pose whose zero is the flat hand "
+                "(use_pca=False, flat_hand_mean=True)"
+            )
+        self.model = model
+        self.side = model.side
+        device = model.v_template.device
+        self.frames = anatomical_frames(model)
+        self.lower, self.upper = joint_limits(model)
+        self.tip_ids = model.tip_vertex_ids.clone()
+        distal = [FINGER_JOINTS[f][2] for f in FINGERS]
+        self._distal = torch.tensor(distal, device=device)
+        self.pad_rest_normals = self.frames[self._distal - 1][..., 1]
+        segments = [model.tip_segment_vertices(f) for f in FINGERS]
+        width = max(len(s) for s in segments)
+        self.segment_ids = torch.stack(
+            [torch.cat([s, s[:1].expand(width - len(s))]) for s in segments]
+        )
+        self.segment_mask = torch.stack(
+            [torch.arange(width, device=device) < len(s) for s in segments]
+        )
+        self.pad_ids = self._pad_vertices(segments)
+
+    def _pad_vertices(self, segments: list[torch.Tensor]) -> torch.Tensor:
+        rest = self.model.rest()  # the flat hand (pose 0, as flat_hand_mean is required)
+        joints, vertices = rest.joints, rest.vertices
+        pads = []
+        for k, finger in enumerate(FINGERS):
+            ids = segments[k]
+            base = joints[FINGER_JOINTS[finger][2]]
+            bone = vertices[self.tip_ids[k]] - base
+            along = (vertices[ids] - base) @ bone / (bone @ bone)
+            palmar = (vertices[ids] - base) @ self.pad_rest_normals[k]
+            low, high = FIT_PAD_BAND
+            band = (along >= low) & (along <= high)
+            if int(band.sum()) < FIT_PAD_VERTICES:
+                raise InvalidInputError(
+                    f"the {self.model.label} hand's {finger} tip segment has fewer than "
+                    f"{FIT_PAD_VERTICES} vertices between {low} and {high} of its length"
+                )
+            score = torch.where(band, palmar, torch.full_like(palmar, -torch.inf))
+            pads.append(ids[torch.topk(score, FIT_PAD_VERTICES).indices])
+        return torch.stack(pads)
+
+    # -- posing --------------------------------------------------------------------------
+    def rest(self, shape: torch.Tensor | None = None) -> RestHand:
+        """The shaped rest hand for ``shape`` ((num_betas,) or (B, num_betas); None: mean)."""
+        return self.model.rest(shape)
+
+    def pose(
+        self,
+        rest: RestHand,
+        rotation: torch.Tensor,
+        angles: torch.Tensor,
+        wrist: torch.Tensor,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> RigOutput:
+        """Pose the hand.
+
+        Args:
+            rest: :meth:`rest` of the shape to pose.
+            rotation: (B, 3, 3) global rotation (about joint 0), model to world.
+            angles: (B, 15, 3) anatomical angles of joints 1..15, radians.
+            wrist: (B, 3) world position of joint 0, metres.
+            vertex_ids: (N,) vertices to skin; every vertex if None.
+
+        Returns:
+            :class:`RigOutput` (its vertices are the ``vertex_ids`` rows).
+        """
+        local = torch.cat(
+            [rotation[:, None], anatomical_rotations(angles, self.frames, self.side)], dim=1
+        )
+        out = self.model.pose_rotations(local, wrist, rest, vertex_ids)
+        return RigOutput(joints=out.joints, vertices=out.vertices, rotations=out.rotations)
+
+    def pad_normals(self, rotations: torch.Tensor) -> torch.Tensor:
+        """(B, 5, 3) outward unit pad normals from :attr:`RigOutput.rotations` (B, 16, 3, 3)."""
+        distal = rotations[:, self._distal]
+        return (distal @ self.pad_rest_normals[..., None])[..., 0]
