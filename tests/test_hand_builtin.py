@@ -193,6 +193,22 @@ def test_cuda_matches_cpu():
     torch.testing.assert_close(b.cpu(), a, atol=1e-10, rtol=0)
 
 
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_the_anatomy_is_built_on_the_models_device():
+    # anatomical_frames and fist_pose used to pose the model with CPU tensors.
+    cpu = create_hand_model(dtype=torch.float64)
+    gpu = create_hand_model(dtype=torch.float64).to("cuda")
+    frames = anatomical_frames(gpu)
+    assert frames.device.type == "cuda"
+    torch.testing.assert_close(frames.cpu(), anatomical_frames(cpu), atol=1e-12, rtol=0)
+    fist = fist_pose(gpu)
+    assert fist.device.type == "cuda"
+    torch.testing.assert_close(fist.cpu(), fist_pose(cpu), atol=1e-12, rtol=0)
+    raw = torch.randn(4, 15, 3, dtype=torch.float64)
+    on_gpu = BoundedHandPose(gpu)(raw.cuda())
+    torch.testing.assert_close(on_gpu.cpu(), BoundedHandPose(cpu)(raw), atol=1e-10, rtol=0)
+
+
 def test_the_builtin_hand_is_named_by_its_identifier():
     for side in ("right", "left"):
         arrays = builtin_hand_arrays(side)

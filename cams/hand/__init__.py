@@ -12,7 +12,15 @@ import torch
 
 from cams.errors import InvalidInputError
 from cams.hand.builtin import builtin_hand_arrays
-from cams.hand.model import FINGERS, JOINT_NAMES_16, JOINT_NAMES_21, HandModel, HandOutput
+from cams.hand.model import (
+    FINGERS,
+    JOINT_NAMES_16,
+    JOINT_NAMES_21,
+    JOINT_ORDER_21,
+    HandModel,
+    HandOutput,
+    RestHand,
+)
 from cams.hand.model_file import (
     HAND_MODEL_LABELS,
     MANO_ENV_VAR,
@@ -27,10 +35,12 @@ __all__ = [
     "HAND_MODEL_LABELS",
     "JOINT_NAMES_16",
     "JOINT_NAMES_21",
+    "JOINT_ORDER_21",
     "MANO_ENV_VAR",
     "HandArrays",
     "HandModel",
     "HandOutput",
+    "RestHand",
     "create_hand_model",
     "load_mano",
 ]

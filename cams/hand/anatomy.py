@@ -20,15 +20,17 @@ from torch import nn
 
 from cams.errors import InvalidInputError
 from cams.hand.model import FINGER_JOINTS, HandModel
-from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from cams.rotations import matrix_to_axis_angle
 
 __all__ = [
     "JOINT_LIMITS_DEG",
     "BoundedHandPose",
     "anatomical_frames",
+    "anatomical_rotations",
     "angles_to_axis_angle",
     "fist_angles",
     "fist_pose",
+    "joint_limits",
 ]
 
 #: (twist, spread, bend) limits in degrees of the 15 finger joints, MANO order 1..15 (KailinLi's
@@ -50,15 +52,27 @@ JOINT_LIMITS_DEG: tuple[tuple[tuple[float, float], ...], ...] = (
 _PALMAR = (0.0, -1.0, 0.0)
 
 
+def joint_limits(model: HandModel) -> tuple[torch.Tensor, torch.Tensor]:
+    """(15, 3) lower and (15, 3) upper limits, radians, of :data:`JOINT_LIMITS_DEG`, in the
+    model's dtype, on its device."""
+    limits = model.v_template.new_tensor(JOINT_LIMITS_DEG).deg2rad()
+    return limits[..., 0], limits[..., 1]
+
+
 def anatomical_frames(model: HandModel) -> torch.Tensor:
-    """(15, 3, 3) rest frames of joints 1..15 (columns: twist, spread, bend axes), model frame."""
-    out = model(torch.zeros(1, model.pose_dim, dtype=model.v_template.dtype))
+    """(15, 3, 3) rest frames of joints 1..15 (columns: twist, spread, bend axes), model frame.
+
+    Taken at the model's pose 0 (its mean finger pose when ``flat_hand_mean`` is False), in the
+    model's dtype, on its device.
+    """
+    template = model.v_template  # new tensors take its dtype and device
+    out = model(template.new_zeros(1, model.pose_dim))
     joints, tips = out.joints16[0], out.vertices[0, model.tip_vertex_ids]
-    palmar = torch.tensor(_PALMAR, dtype=joints.dtype)
+    palmar = template.new_tensor(_PALMAR)
     # The thumb opposes: it flexes palmward and toward the little finger's base.
     toward_little = joints[7] - joints[13]
     thumb_hint = toward_little / toward_little.norm() + 0.3 * palmar
-    frames = torch.zeros(15, 3, 3, dtype=joints.dtype)
+    frames = template.new_zeros(15, 3, 3)
     tip_of = {"thumb": 0, "index": 1, "middle": 2, "ring": 3, "little": 4}
     for finger, chain in FINGER_JOINTS.items():
         hint = thumb_hint if finger == "thumb" else palmar
@@ -75,22 +89,29 @@ def anatomical_frames(model: HandModel) -> torch.Tensor:
     return frames
 
 
-def _axis_rotation(angle: torch.Tensor, axis: int) -> torch.Tensor:
-    vector = torch.zeros(*angle.shape, 3, dtype=angle.dtype, device=angle.device)
-    vector[..., axis] = angle
-    return axis_angle_to_matrix(vector)
+def anatomical_rotations(angles: torch.Tensor, frames: torch.Tensor, side: str) -> torch.Tensor:
+    """(..., 15, 3) (twist, spread, bend) radians -> (..., 15, 3, 3) local joint rotations.
+
+    ``F Rx(twist) Ry(spread) Rz(bend) F^T`` in the anatomical frames ``F`` (15, 3, 3)
+    (:func:`anatomical_frames`), written out in closed form; for the left hand twist and spread
+    change sign first.
+    """
+    if side == "left":
+        angles = angles * torch.tensor([-1.0, -1.0, 1.0], dtype=angles.dtype, device=angles.device)
+    ca, cb, cc = torch.cos(angles).unbind(-1)
+    sa, sb, sc = torch.sin(angles).unbind(-1)
+    rows = (
+        (cb * cc, -cb * sc, sb),
+        (sa * sb * cc + ca * sc, ca * cc - sa * sb * sc, -sa * cb),
+        (sa * sc - ca * sb * cc, ca * sb * sc + sa * cc, ca * cb),
+    )
+    local = torch.stack([torch.stack(row, dim=-1) for row in rows], dim=-2)
+    return frames @ local @ frames.transpose(-1, -2)
 
 
 def angles_to_axis_angle(angles: torch.Tensor, frames: torch.Tensor, side: str) -> torch.Tensor:
     """(B, 15, 3) (twist, spread, bend) radians -> (B, 45) MANO finger axis-angle."""
-    if side == "left":
-        angles = angles * torch.tensor([-1.0, -1.0, 1.0], dtype=angles.dtype, device=angles.device)
-    local = (
-        _axis_rotation(angles[..., 0], 0)
-        @ _axis_rotation(angles[..., 1], 1)
-        @ _axis_rotation(angles[..., 2], 2)
-    )
-    rotation = frames @ local @ frames.transpose(-1, -2)
+    rotation = anatomical_rotations(angles, frames, side)
     return matrix_to_axis_angle(rotation).reshape(angles.shape[0], 45)
 
 
@@ -108,9 +129,9 @@ class BoundedHandPose(nn.Module):
     def __init__(self, model: HandModel) -> None:
         super().__init__()
         self.side = model.side
-        limits = torch.tensor(JOINT_LIMITS_DEG, dtype=model.v_template.dtype).deg2rad()
-        self.register_buffer("lower", limits[..., 0])
-        self.register_buffer("upper", limits[..., 1])
+        lower, upper = joint_limits(model)
+        self.register_buffer("lower", lower)
+        self.register_buffer("upper", upper)
         self.register_buffer("frames", anatomical_frames(model))
 
     def angles(self, raw: torch.Tensor) -> torch.Tensor:
@@ -121,17 +142,20 @@ class BoundedHandPose(nn.Module):
         return angles_to_axis_angle(self.angles(raw), self.frames, self.side)
 
 
-def fist_angles(dtype: torch.dtype = torch.float32) -> torch.Tensor:
+def fist_angles(
+    dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+) -> torch.Tensor:
     """(15, 3) anatomical angles (radians) of a closed fist, thumb folded over the fingers."""
     finger = ((0.0, 0.0, 80.0), (0.0, 0.0, 85.0), (0.0, 0.0, 40.0))  # MCP, PIP, DIP
     thumb = ((0.0, 0.0, 30.0), (0.0, 0.0, 45.0), (0.0, 0.0, 50.0))  # CMC, MCP, IP
-    return torch.tensor((*finger * 4, *thumb), dtype=dtype).deg2rad()
+    return torch.tensor((*finger * 4, *thumb), dtype=dtype, device=device).deg2rad()
 
 
 def fist_pose(model: HandModel) -> torch.Tensor:
-    """(1, 48) pose of a closed fist for ``model`` (no global rotation), in its dtype."""
+    """(1, 48) pose of a closed fist for ``model`` (no global rotation), its dtype and device."""
     if model.use_pca:
         raise InvalidInputError("fist_pose needs a model without PCA (a 48-value pose)")
-    dtype = model.v_template.dtype
-    fingers = angles_to_axis_angle(fist_angles(dtype)[None], anatomical_frames(model), model.side)
-    return torch.cat([torch.zeros(1, 3, dtype=dtype), fingers], dim=1)
+    dtype, device = model.v_template.dtype, model.v_template.device
+    angles = fist_angles(dtype, device)[None]
+    fingers = angles_to_axis_angle(angles, anatomical_frames(model), model.side)
+    return torch.cat([torch.zeros(1, 3, dtype=dtype, device=device), fingers], dim=1)

@@ -6,19 +6,23 @@ Shape:
     wrist: (B, 3) world position of joint 0, metres (CAMS's convention, not MANO's ``transl``).
     shape: (B, S) shape coefficients (MANO's betas), or None for the mean shape.
     output: vertices (B, V, 3), joints (B, 21, 3) in :data:`JOINT_NAMES_21` order.
+
+``forward`` takes axis-angles; :meth:`HandModel.pose_rotations` is the same pass from rotation
+matrices, for a shape computed once (:meth:`HandModel.rest`) and, if asked, a subset of the
+vertices: what the optimisers call at every step.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 from torch import nn
 
 from cams.checks import check_shape
-from cams.errors import InvalidInputError
-from cams.hand.kinematics import blend_shapes, linear_blend_skinning, rigid_transforms
+from cams.errors import InvalidInputError, ShapeError
+from cams.hand.kinematics import blend_shapes, forward_kinematics, linear_blend_skinning
 from cams.hand.model_file import HandArrays
 from cams.rotations import axis_angle_to_matrix
 
@@ -26,8 +30,10 @@ __all__ = [
     "FINGERS",
     "JOINT_NAMES_16",
     "JOINT_NAMES_21",
+    "JOINT_ORDER_21",
     "HandModel",
     "HandOutput",
+    "RestHand",
 ]
 
 #: MANO's 16 joints, in MANO's order (little before ring).
@@ -50,8 +56,9 @@ JOINT_NAMES_21 = (
     *(f"{finger}{k}" if k else f"{finger}_tip" for finger in FINGERS for k in (1, 2, 3, 0)),
 )
 
-#: Where each of the 21 joints comes from: 0..15 the 16 joints, 16..20 the 5 tips.
-_ORDER_21 = (0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20)
+#: Where each of the :data:`JOINT_NAMES_21` comes from, as indices into the 16 joints (0..15,
+#: :data:`JOINT_NAMES_16` order) followed by the 5 fingertips (16..20, :data:`FINGERS` order).
+JOINT_ORDER_21 = (0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20)
 
 #: The three joints of each finger (MANO indices), in FINGERS order.
 FINGER_JOINTS = {
@@ -78,6 +85,24 @@ class HandOutput:
     joints: torch.Tensor
     joints16: torch.Tensor
     transforms: torch.Tensor
+
+    @property
+    def rotations(self) -> torch.Tensor:
+        """(B, 16, 3, 3) world rotation of each joint's frame (a view of :attr:`transforms`)."""
+        return self.transforms[..., :3, :3]
+
+
+@dataclass(frozen=True)
+class RestHand:
+    """A shaped hand at rest, computed once and posed many times (:meth:`HandModel.rest`).
+
+    Attributes:
+        vertices: (V, 3), or (B, V, 3) for one shape per frame, model frame, metres.
+        joints: (16, 3), or (B, 16, 3), rest positions of the skeleton's joints.
+    """
+
+    vertices: torch.Tensor
+    joints: torch.Tensor
 
 
 class HandModel(nn.Module):
@@ -192,33 +217,139 @@ class HandModel(nn.Module):
             shape: (B, num_betas) shape coefficients; the mean shape if None.
         """
         batch = self._check(pose, wrist, shape)
-        dtype = self.v_template.dtype
-        pose = pose.to(dtype)
-        wrist = wrist.to(dtype) if wrist is not None else None
-        shape = shape.to(dtype) if shape is not None else None
-        full = self.finger_pose(pose)
+        full = self.finger_pose(pose.to(self.v_template.dtype))
         rotations = axis_angle_to_matrix(full.reshape(batch, -1, 3))
-        betas = shape if shape is not None else pose.new_zeros(batch, self.num_betas)
-        shaped = self.v_template + blend_shapes(betas, self.shapedirs)
-        rest_joints = torch.einsum("jv,bvd->bjd", self.J_regressor, shaped)
-        eye = torch.eye(3, dtype=pose.dtype, device=pose.device)
-        posed = shaped
-        if self.has_pose_blend_shapes:
-            features = (rotations[:, 1:] - eye).reshape(batch, -1)
-            posed = shaped + (features @ self.posedirs).reshape(batch, -1, 3)
-        joints16, transforms = rigid_transforms(rotations, rest_joints, self.parents)
-        vertices = linear_blend_skinning(posed, self.weights, transforms)
+        out = self.pose_rotations(rotations, wrist, self.rest(shape))
+        # The lean pass may hand back a transposed view; forward has always returned C order.
+        return replace(out, vertices=out.vertices.contiguous())
+
+    def rest(self, shape: torch.Tensor | None = None) -> RestHand:
+        """The shaped hand at rest, to pose with :meth:`pose_rotations`.
+
+        Args:
+            shape: (num_betas,) shape coefficients for every frame, (B, num_betas) one row per
+                frame, or None for the mean shape. Cast to the model's dtype and device.
+
+        Returns:
+            :class:`RestHand`: (V, 3) vertices and (16, 3) joints, or (B, V, 3) and (B, 16, 3)
+            for a (B, num_betas) shape.
+        """
+        if shape is None:
+            vertices = self.v_template
+        else:
+            if not isinstance(shape, torch.Tensor):
+                raise InvalidInputError(f"shape must be a torch.Tensor, got {type(shape).__name__}")
+            if shape.dim() == 1:
+                check_shape(shape, (self.num_betas,), "shape")
+            else:
+                check_shape(shape, ("B", self.num_betas), "shape")
+            if not torch.isfinite(shape).all():
+                raise InvalidInputError("shape holds NaN or inf values")
+            shape = shape.to(self.v_template)
+            rows = blend_shapes(shape.reshape(-1, self.num_betas), self.shapedirs)
+            vertices = self.v_template + (rows[0] if shape.dim() == 1 else rows)
+        joints = torch.einsum("jv,...vd->...jd", self.J_regressor, vertices)
+        return RestHand(vertices=vertices, joints=joints)
+
+    def pose_rotations(
+        self,
+        rotations: torch.Tensor,
+        wrist: torch.Tensor | None = None,
+        rest: RestHand | None = None,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> HandOutput:
+        """Pose the hand from joint rotation matrices: :meth:`forward` without the axis-angles.
+
+        The lean pass the optimisers call at every step: the shape's rest hand comes in
+        precomputed, and only the vertices asked for are skinned. Values are not checked for
+        finiteness (NaN propagates); shapes are.
+
+        Args:
+            rotations: (B, 16, 3, 3) local rotation of each joint relative to its parent, MANO
+                joint order (joint 0: the global rotation about joint 0), on the model's
+                device (cast to its dtype). The pose blend shapes (MANO's) read joints 1..15
+                as they are: pass the full finger pose (:meth:`finger_pose`), mean included.
+            wrist: (B, 3) world position of joint 0, metres; its rest position if None.
+            rest: :meth:`rest` of the shape to pose; the mean shape if None.
+            vertex_ids: (N,) ids of the vertices to skin; every vertex if None.
+
+        Returns:
+            :class:`HandOutput` whose ``vertices`` are the (B, N, 3) rows of ``vertex_ids``
+            (all V if None; possibly a non-contiguous view); ``joints`` always hold all 21,
+            the tips skinned on their own.
+        """
+        joints = len(self.parents)
+        check_shape(rotations, ("B", joints, 3, 3), "rotations")
+        batch = rotations.shape[0]
+        rotations = rotations.to(self.v_template.dtype)
         if wrist is not None:
-            # Joint 0 stays where the rest shape puts it under any rotation; move it.
-            offset = (wrist - joints16[:, 0])[:, None]
-            vertices, joints16 = vertices + offset, joints16 + offset
-            transforms = transforms.clone()
-            transforms[..., :3, 3] += offset
-        world = transforms.clone()
-        world[..., :3, 3] = joints16
-        tips = vertices[:, self.tip_vertex_ids]
-        joints = torch.cat([joints16, tips], dim=1)[:, list(_ORDER_21)]
-        return HandOutput(vertices=vertices, joints=joints, joints16=joints16, transforms=world)
+            check_shape(wrist, (batch, 3), "wrist")
+            wrist = wrist.to(self.v_template.dtype)
+        rest = self.rest() if rest is None else rest
+        if rest.vertices.dim() == 3 and rest.vertices.shape[0] not in (1, batch):
+            raise ShapeError(
+                f"rest holds {rest.vertices.shape[0]} shapes for {batch} sets of rotations",
+                expected=(batch, self.num_vertices, 3),
+                actual=tuple(rest.vertices.shape),
+            )
+        if vertex_ids is not None:
+            self._check_vertex_ids(vertex_ids)
+        world_r, world_t = forward_kinematics(rotations, rest.joints, self.parents, wrist)
+        # Skinning transform of joint j: x -> R_j x + (t_j - R_j J_j), J_j its rest position.
+        rest_joints = rest.joints.expand(batch, -1, -1)
+        translations = world_t - (world_r @ rest_joints[..., None])[..., 0]
+        features = None
+        if self.has_pose_blend_shapes:
+            eye = torch.eye(3, dtype=rotations.dtype, device=rotations.device)
+            features = (rotations[:, 1:] - eye).reshape(batch, -1)
+        vertices = self._skin(rest, vertex_ids, features, world_r, translations)
+        if vertex_ids is None:
+            tips = vertices[:, self.tip_vertex_ids]
+        else:
+            tips = self._skin(rest, self.tip_vertex_ids, features, world_r, translations)
+        corner = world_t.new_tensor([0.0, 0.0, 0.0, 1.0]).expand(batch, joints, 1, 4)
+        transforms = torch.cat([torch.cat([world_r, world_t[..., None]], dim=-1), corner], dim=-2)
+        return HandOutput(
+            vertices=vertices,
+            joints=torch.cat([world_t, tips], dim=1)[:, list(JOINT_ORDER_21)],
+            joints16=world_t,
+            transforms=transforms,
+        )
+
+    def _skin(
+        self,
+        rest: RestHand,
+        vertex_ids: torch.Tensor | None,
+        features: torch.Tensor | None,
+        world_r: torch.Tensor,
+        translations: torch.Tensor,
+    ) -> torch.Tensor:
+        """(B, N, 3) posed vertices ``vertex_ids`` (all if None), pose blend shapes included."""
+        rest_vertices = rest.vertices if vertex_ids is None else rest.vertices[..., vertex_ids, :]
+        weights = self.weights if vertex_ids is None else self.weights[vertex_ids]
+        if features is not None:  # pose blend shapes (MANO): (B, 135) x (135, N * 3)
+            directions = self.posedirs
+            if vertex_ids is not None:
+                count = features.shape[1]
+                directions = directions.reshape(count, -1, 3)[:, vertex_ids].reshape(count, -1)
+            shift = (features @ directions).reshape(features.shape[0], -1, 3)
+            rest_vertices = rest_vertices + shift
+        return linear_blend_skinning(rest_vertices, weights, world_r, translations)
+
+    def _check_vertex_ids(self, vertex_ids: torch.Tensor) -> None:
+        if (
+            not isinstance(vertex_ids, torch.Tensor)
+            or vertex_ids.dim() != 1
+            or vertex_ids.dtype not in (torch.int64, torch.int32)
+        ):
+            raise InvalidInputError("vertex_ids must be a 1-D integer tensor of vertex ids")
+        if len(vertex_ids) and (
+            int(vertex_ids.min()) < 0 or int(vertex_ids.max()) >= self.num_vertices
+        ):
+            raise InvalidInputError(
+                f"vertex_ids must lie in 0..{self.num_vertices - 1} (the "
+                f"{self.label} hand's vertices)"
+            )
 
     def _check(
         self, pose: torch.Tensor, wrist: torch.Tensor | None, shape: torch.Tensor | None
