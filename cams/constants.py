@@ -126,9 +126,11 @@ GRASP_TEMPLATE_MAX_OFFSET = 0.03
 #: A mode's palm normal and finger direction may depart from right angles by this much
 #: (largest |cosine| between them, dimensionless).
 GRASP_PALM_ORTHOGONALITY = 0.1
-#: A solved finger pad sits this far outside its contact point, along the surface normal
-#: (metres): the fitting's penetration margin keeps vertices about as far out.
-DATASET_PAD_STANDOFF = 0.001
+#: A finger pad's target lies this far inside the surface at its contact point (metres): the
+#: fitting's penetration term pushes the skin back out to its margin, and the two settle
+#: within the scorer's contact distance of the surface (a target outside left pads 2-3 mm off,
+#: not touching by the scorer's 2 mm).
+DATASET_PAD_DEPTH = 0.001
 #: Distance of the start hand H0 from the grasp (metres, a range): a reach of 30-50 cm.
 DATASET_REACH = (0.25, 0.40)
 #: How far the start hand is turned from its grasp orientation (degrees, a range).

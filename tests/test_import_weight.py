@@ -26,6 +26,8 @@ LIGHT = {
     "cli.main": ("torch", "cams._geom", "numpy", "scipy", "trimesh"),
     "cli.objects": ("numpy", "torch", "cams.objects", "rich"),
     "cli.score": ("numpy", "torch", "cams.metrics", "rich"),
+    "cli.dataset": ("numpy", "torch", "cams.dataset", "rich"),
+    "cams.dataset.storage": ("torch", "cams._geom", "cams.geometry"),
     "cli.geometry": ("numpy", "torch", "cams.geometry", "rich"),
     "cli.hand": ("numpy", "torch", "cams.hand", "rich"),
 }

@@ -1,0 +1,863 @@
+"""One demonstration sequence: a pure function of (category, instance, mode, seed, hand).
+
+A sequence is built in three steps, each a fit of :mod:`cams.fitting` where a hand is solved:
+
+1. **Keyframe.** The mode's contact templates are matched onto the instance
+   (:func:`cams.dataset.grasp_modes.instantiate`, jittered within their regions) and the hand is
+   solved onto them at the grasp frame, the end of the approach stage: finger pads on the
+   contact points (a hair outside the surface), pads facing the surface, no vertex inside a part
+   or the table, the free fingers near the mode's curl preset. It starts from the mode's palm
+   orientation with the fingers at the preset.
+2. **Approach** (frames 0 .. grasp). From a varied start hand H0 (25-40 cm away on the palm's
+   far side and above, turned by 15-40 degrees, fingers relaxed), the wrist follows a
+   minimum-jerk path (Flash & Hogan 1985) that homes in along the palm's facing direction, the
+   wrist's orientation settles during the second half, and the grip opens to a pre-shape that
+   peaks at 60-75 % of the reach before it closes onto the object (Jeannerod 1984). The second
+   half is refined: penetration pushed out, close to the plan, smooth.
+3. **Manipulation** (grasp .. last frame). The object follows
+   :func:`cams.objects.object_trajectory`; the hand rides with the mode's anchor part (the
+   keyframe hand moved by the part's motion), then a fit per frame keeps every finger's pad on
+   its contact point as the parts move (contacts on other parts included), pushes penetration
+   out and keeps joints and wrist smooth.
+
+Variation between sequences: H0, the contacts' jitter, each stage's duration (within
+``GeneratorSettings.timing_jitter``) and the hand's size (the built-in hand's scale, or MANO's
+shape coefficients). Every draw comes from one generator seeded by the spec, and the fits are
+deterministic, so the same spec always gives the same motion.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import zlib
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from cams import __version__
+from cams.constants import (
+    DATASET_APPROACH_BACKOFF,
+    DATASET_PAD_DEPTH,
+    DATASET_REACH,
+    DATASET_START_TURN,
+    FIT_PENETRATION_MARGIN,
+)
+from cams.dataset.grasp_modes import ContactTargets, GraspMode, instantiate, load_grasp_modes
+from cams.errors import InvalidInputError
+from cams.motion import HandSpec, Motion
+from cams.objects.examples import example_goal_document
+from cams.objects.generators import generate
+from cams.objects.goals import parse_goals
+from cams.objects.model import CATEGORIES, ArticulatedObject
+from cams.objects.trajectory import ObjectTrajectory, object_trajectory
+
+__all__ = [
+    "GENERATOR_VERSION",
+    "METHOD",
+    "GeneratedSequence",
+    "GeneratorSettings",
+    "SequenceSpec",
+    "generate_sequence",
+    "minimum_jerk",
+]
+
+#: Bumped whenever a change to the generator changes its output for the same spec.
+GENERATOR_VERSION = 1
+#: The ``method`` the motion files name.
+METHOD = "demonstration"
+#: The hand kinds a spec may name.
+HAND_KINDS = ("builtin", "mano")
+#: Adam's learning rate when a fit refines a track that is nearly right already (the keyframe
+#: starts far and takes 0.1): large first steps would throw a good grasp away.
+_REFINE_LR = 0.02
+#: The fingers of MANO's joints 1..15 (index, middle, little, ring, thumb; 3 joints each).
+_MANO_FINGER = ("index", "middle", "little", "ring", "thumb")
+
+
+@dataclass(frozen=True)
+class GeneratorSettings:
+    """How hard the generator works (Adam steps per fit) and how much sequences vary.
+
+    Attributes:
+        keyframe_steps: Adam steps of the keyframe solve (half without, half with penetration).
+        approach_steps: Adam steps of the approach refinement.
+        manipulation_steps: Adam steps of the manipulation refinement (all refined frames
+            together, with the smoothness terms).
+        tracking_steps: Adam steps per refined frame when the grip is first followed frame by
+            frame through the manipulation.
+        stride: refine every ``stride``-th frame; the corrections in between are interpolated.
+        timing_jitter: each stage lasts its goal file's frames times a factor drawn from
+            [1 - jitter, 1 + jitter].
+        hand_scale_jitter: the built-in hand's shape coefficient is drawn from
+            [-jitter, jitter] (1 unit scales it by 10 %); MANO's betas have this deviation.
+    """
+
+    keyframe_steps: int = 400
+    approach_steps: int = 120
+    manipulation_steps: int = 150
+    tracking_steps: int = 20
+    stride: int = 3
+    timing_jitter: float = 0.15
+    hand_scale_jitter: float = 1.0
+
+    def __post_init__(self) -> None:
+        steps = ("keyframe_steps", "approach_steps", "manipulation_steps", "tracking_steps")
+        for name in (*steps, "stride"):
+            value = getattr(self, name)
+            least = 1 if name == "stride" else 0
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise InvalidInputError(f"{name} must be a whole number >= {least}, got {value!r}")
+        if not 0.0 <= self.timing_jitter < 0.5:
+            raise InvalidInputError(
+                f"timing_jitter must lie in [0, 0.5), got {self.timing_jitter!r}"
+            )
+        if not 0.0 <= self.hand_scale_jitter <= 3.0:
+            raise InvalidInputError(
+                f"hand_scale_jitter must lie in [0, 3], got {self.hand_scale_jitter!r}"
+            )
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SequenceSpec:
+    """What one sequence is: everything its content depends on.
+
+    Attributes:
+        category: the object category.
+        instance: the procedural instance's seed (:func:`cams.objects.generators.generate`).
+        split: "train" or "test" (recorded, not used by the generator).
+        mode: the grasp mode's name.
+        seed: the sequence's own seed.
+        hand: "builtin" or "mano".
+    """
+
+    category: str
+    instance: int
+    split: str
+    mode: str
+    seed: int
+    hand: str = "builtin"
+
+    @property
+    def name(self) -> str:
+        """The sequence's file stem: ``CATEGORY-SPLIT-iINSTANCE-MODE-sSEED``."""
+        return f"{self.category}-{self.split}-i{self.instance:06d}-{self.mode}-s{self.seed:06d}"
+
+
+@dataclass(frozen=True)
+class GeneratedSequence:
+    """A generated sequence and what it was made of.
+
+    Attributes:
+        motion: the motion (hand, object, trajectory), ready for :func:`cams.motion.save_motion`.
+        targets: the mode's contacts matched onto the instance (part frames).
+        grasp_frame: the frame the hand reaches its grasp (the end of the approach stage).
+    """
+
+    motion: Motion
+    targets: ContactTargets
+    grasp_frame: int
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` for s in [0, 1] (clipped)."""
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+
+
+def _rng(spec: SequenceSpec) -> np.random.Generator:
+    words = [
+        spec.seed,
+        spec.instance,
+        zlib.crc32(spec.category.encode()),
+        zlib.crc32(spec.mode.encode()),
+    ]
+    return np.random.default_rng(np.random.SeedSequence(words))
+
+
+@contextlib.contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """Run torch on one thread (bit-identical sums in any process), then restore the count."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+@functools.cache
+def _rig(kind: str, mano_dir: str | None) -> Any:
+    from cams.fitting import HandRig
+    from cams.hand import create_hand_model
+
+    return HandRig(create_hand_model(kind, mano_dir=mano_dir))
+
+
+@functools.cache
+def _table() -> Any:
+    """The table as an engine mesh: a 4 m x 4 m slab whose top lies the fitting's penetration
+    margin below z = 0, so that a hand pushed out to the margin may rest on z = 0."""
+    from cams.geometry import Mesh
+
+    x = np.array([-2.0, 2.0])
+    top = -FIT_PENETRATION_MARGIN
+    corners = np.array([[a, b, c] for c in (top - 0.1, top) for b in x for a in x])
+    # Corners k = 4 c + 2 b + a; outward triangles of the box.
+    faces = np.array(
+        [
+            [0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6],
+            [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3],
+            [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5],
+        ]
+    )  # fmt: skip
+    return Mesh(corners, faces)
+
+
+def _mode(category: str, name: str, folder: str | None) -> GraspMode:
+    modes = load_grasp_modes(category, folder)
+    for mode in modes:
+        if mode.name == name:
+            return mode
+    raise InvalidInputError(
+        f"{category} has no grasp mode {name!r}; its modes are {[m.name for m in modes]}"
+    )
+
+
+def _goals_with_timing(obj: ArticulatedObject, rng: np.random.Generator, jitter: float) -> Any:
+    document = example_goal_document(obj.category)
+    for stage in document["stages"]:
+        factor = rng.uniform(1.0 - jitter, 1.0 + jitter)
+        stage["frames"] = max(2, round(stage["frames"] * factor))
+    return parse_goals(document, obj)
+
+
+def _hand_shape(kind: str, rig: Any, rng: np.random.Generator, jitter: float) -> np.ndarray:
+    count = int(rig.model.num_betas)
+    if kind == "builtin":
+        return np.array([rng.uniform(-jitter, jitter)])
+    return np.clip(rng.normal(0.0, jitter, size=count), -2.0, 2.0)
+
+
+def _palm_rotation(palm: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+    """The hand's global rotation whose palm faces ``palm`` and fingers point ``fingers``.
+
+    The hand models' palm faces -y and their fingers point -x (right hand: thumb +z).
+    """
+    palm = palm / np.linalg.norm(palm)
+    fingers = fingers - (fingers @ palm) * palm
+    fingers /= np.linalg.norm(fingers)
+    return np.stack([-fingers, -palm, np.cross(fingers, palm)], axis=1)
+
+
+def _curl_angles(curl: np.ndarray) -> np.ndarray:
+    """(15, 3) anatomical angles of a curl preset: each finger's share of a closed fist."""
+    from cams.hand.anatomy import fist_angles
+    from cams.hand.model import FINGERS
+
+    fist = fist_angles().double().numpy()
+    per_joint = np.repeat([curl[FINGERS.index(f)] for f in _MANO_FINGER], 3)
+    angles: np.ndarray = fist * per_joint[:, None]
+    return angles
+
+
+@dataclass
+class _Track:
+    """A hand sequence in the fit's variables: rotation matrices, wrist, anatomical angles."""
+
+    rotation: np.ndarray  # (T, 3, 3)
+    wrist: np.ndarray  # (T, 3)
+    angles: np.ndarray  # (T, 15, 3)
+
+    def frames(self, ids: np.ndarray) -> _Track:
+        return _Track(self.rotation[ids], self.wrist[ids], self.angles[ids])
+
+
+class _Solver:
+    """The fits of one sequence: the hand rig, its shape, the obstacles."""
+
+    def __init__(
+        self, rig: Any, shape: np.ndarray, obj: ArticulatedObject, thickness: np.ndarray
+    ) -> None:
+        import torch
+
+        self.torch = torch
+        self.rig = rig
+        self.thickness = thickness
+        self.shape = torch.as_tensor(shape, dtype=rig.model.v_template.dtype)
+        self.meshes = [*obj.engine_meshes(), _table()]
+        self.lower = rig.lower.double().numpy()
+        self.upper = rig.upper.double().numpy()
+
+    def poses_with_table(self, part_poses: np.ndarray) -> np.ndarray:
+        """(T, P + 1, 4, 4): the parts' poses and the table's (identity)."""
+        table = np.broadcast_to(np.eye(4), (len(part_poses), 1, 4, 4))
+        return np.concatenate([part_poses, table], axis=1)
+
+    def variables(self, track: _Track) -> Any:
+        from cams.fitting import FitVariables, angles_to_raw
+        from cams.rotations import matrix_to_rotation_6d
+
+        torch = self.torch
+        dtype = self.rig.model.v_template.dtype
+        rotation = torch.as_tensor(track.rotation, dtype=dtype)[None]
+        angles = torch.as_tensor(track.angles, dtype=dtype)[None]
+        return FitVariables(
+            rotation=matrix_to_rotation_6d(rotation),
+            wrist=torch.as_tensor(track.wrist, dtype=dtype)[None],
+            raw=angles_to_raw(angles, self.rig.lower, self.rig.upper),
+        )
+
+    def track(self, variables: Any) -> _Track:
+        from cams.rotations import rotation_6d_to_matrix
+
+        torch = self.torch
+        with torch.no_grad():
+            rotation = rotation_6d_to_matrix(variables.rotation[0])
+            angles = self.rig.lower + (self.rig.upper - self.rig.lower) * torch.sigmoid(
+                variables.raw[0]
+            )
+        return _Track(
+            rotation.double().numpy(),
+            variables.wrist[0].detach().double().numpy(),
+            angles.double().numpy(),
+        )
+
+    def pads(self, track: _Track) -> np.ndarray:
+        """(T, 5, 3) world pad points of a track."""
+        return self.pad_frames(track)[0]
+
+    def pad_frames(self, track: _Track) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 5, 3) world pad points and (T, 5, 3) their outward (palmar) unit normals."""
+        torch = self.torch
+        dtype = self.rig.model.v_template.dtype
+        with torch.no_grad():
+            out = self.rig.pose(
+                self.rig.rest(self.shape),
+                torch.as_tensor(track.rotation, dtype=dtype),
+                torch.as_tensor(track.angles, dtype=dtype),
+                torch.as_tensor(track.wrist, dtype=dtype),
+                self.rig.pad_ids.flatten(),
+            )
+            normals = self.rig.pad_normals(out.rotations)
+        points = out.vertices.reshape(len(track.wrist), 5, -1, 3).mean(2)
+        return points.double().numpy(), normals.double().numpy()
+
+    def fit(self, track: _Track, targets: Any, weights: Any, steps: int, lr: float = 0.1) -> _Track:
+        """Adam from ``track`` (``lr`` for angles and rotation, a tenth of it in metres for
+        the wrist, decaying to a tenth by the last step)."""
+        from cams.fitting import fit
+
+        if steps == 0:
+            return track
+        result = fit(
+            self.rig,
+            self.variables(track),
+            targets,
+            weights,
+            steps=steps,
+            lr=lr,
+            wrist_lr=0.1 * lr,
+            final_lr=0.1,
+            shape=self.shape,
+        )
+        return self.track(result.variables)
+
+
+@functools.cache
+def _finger_thickness(kind: str, mano_dir: str | None) -> np.ndarray:
+    """(5,) palmar-to-dorsal thickness of each finger's tip segment at its pad (metres)."""
+    import torch
+
+    rig = _rig(kind, mano_dir)
+    with torch.no_grad():
+        rest = rig.model(torch.zeros(1, 48, dtype=rig.model.v_template.dtype)).vertices[0]
+    out = []
+    for k in range(5):
+        ids = rig.segment_ids[k][rig.segment_mask[k]]
+        across = (rest[ids] - rest[rig.pad_ids[k]].mean(0)) @ rig.pad_rest_normals[k]
+        out.append(float(-across.min()))
+    return np.array(out)
+
+
+def _pad_targets(
+    targets: ContactTargets, part_poses: np.ndarray, thickness: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame (T, 5, 3) pad targets, the directions the pads face against, (T, 5) weights.
+
+    A pad that touches aims a little inside the surface (``DATASET_PAD_DEPTH``; the
+    penetration term holds it at the surface) and faces against the template's normal; a
+    finger whose back touches has its pad a finger's ``thickness`` (5,) outside, facing away.
+    """
+    from cams.hand.model import FINGERS
+
+    frames = len(part_poses)
+    points = np.zeros((frames, 5, 3))
+    normals = np.zeros((frames, 5, 3))
+    weights = np.zeros((frames, 5))
+    for t in range(frames):
+        p, n = targets.world(part_poses[t])
+        facing = targets.world_facing(part_poses[t])
+        for k, finger in enumerate(targets.fingers):
+            f = FINGERS.index(finger)
+            back = targets.sides[k] == "back"
+            standoff = thickness[f] - DATASET_PAD_DEPTH if back else -DATASET_PAD_DEPTH
+            points[t, f] = p[k] + standoff * n[k]
+            normals[t, f] = -facing[k] if back else facing[k]
+            weights[t, f] = 1.0
+    return points, normals, weights
+
+
+def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation R and translation t minimising sum |R p + t - q|^2 over point pairs."""
+    a, b = source.mean(axis=0), target.mean(axis=0)
+    u, _, vt = np.linalg.svd((source - a).T @ (target - b))
+    flip = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
+    rotation = vt.T @ flip @ u.T
+    return rotation, b - rotation @ a
+
+
+def _solve_keyframe(
+    solver: _Solver,
+    mode: GraspMode,
+    targets: ContactTargets,
+    part_poses: np.ndarray,
+    anchor_pose: np.ndarray,
+    steps: int,
+) -> _Track:
+    from cams.fitting import FitTargets, FitWeights
+    from cams.hand.model import FINGERS
+
+    rotation = _palm_rotation(
+        anchor_pose[:3, :3] @ mode.palm_normal, anchor_pose[:3, :3] @ mode.palm_fingers
+    )
+    preset = _curl_angles(mode.curl)
+    start = _Track(rotation[None], np.zeros((1, 3)), preset[None])
+    pads, normals, weights = _pad_targets(targets, part_poses[None], solver.thickness)
+    touching = weights[0] > 0
+    # Place the preset hand rigidly (Kabsch) so that its touching pads sit 1.5 cm along their
+    # targets' normals (a finger touching with its back: 1.5 cm nearer) and face them: each
+    # pad and a point 2 cm along its normal matched to its target and a point 2 cm along the
+    # target's normal, reversed; the palm's facing and the fingers' direction from the mode
+    # keep the rotation determined with a single contact.
+    now, now_normals = solver.pad_frames(start)
+    lift = 0.015 * normals[0, touching]
+    source = [now[0, touching], now[0, touching] + 0.02 * now_normals[0, touching]]
+    goal = [pads[0, touching] + lift, pads[0, touching] + lift - 0.02 * normals[0, touching]]
+    centre = now[0, touching].mean(0)
+    palm, fingers = -rotation[:, 1], -rotation[:, 0]
+    source += [(centre + 0.03 * palm)[None], (centre + 0.03 * fingers)[None]]
+    goal += [(goal[0].mean(0) + 0.03 * palm)[None], (goal[0].mean(0) + 0.03 * fingers)[None]]
+    turn, shift = _kabsch(np.concatenate(source), np.concatenate(goal))
+    start = _Track((turn @ rotation)[None], shift[None], preset[None])
+    prior_weights = np.ones((15, 3))
+    for j, finger in enumerate(_MANO_FINGER):
+        if touching[FINGERS.index(finger)]:
+            prior_weights[3 * j : 3 * j + 3] = 0.05
+    common: dict[str, Any] = {
+        "pads": pads[None],
+        "pad_weights": weights[None],
+        "pad_normals": normals[None],
+        "prior_angles": preset,
+        "prior_weights": prior_weights,
+        "meshes": solver.meshes,
+        "part_poses": solver.poses_with_table(part_poses[None])[None],
+    }
+    free = FitWeights(pad=1e5, pad_normal=5.0, pose_prior=0.2)
+    reached = solver.fit(start, FitTargets(**common), free, steps // 2)
+    held = replace(free, penetration=3e4)
+    return solver.fit(reached, FitTargets(**common), held, steps - steps // 2)
+
+
+def _random_rotation(rng: np.random.Generator, low: float, high: float) -> np.ndarray:
+    from cams.rotations import axis_angle_to_matrix
+
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    matrix: np.ndarray = axis_angle_to_matrix(axis * np.radians(rng.uniform(low, high)))
+    return matrix
+
+
+def _plan_approach(
+    key: _Track, outward: np.ndarray, frames: int, rng: np.random.Generator
+) -> _Track:
+    """The approach's planned track, frames 0 .. ``frames - 1`` (the last is the keyframe).
+
+    ``outward`` is the side the hand comes from (behind its palm): H0 lies that way (and up),
+    and the last part of the reach homes in from there.
+    """
+    from cams.fitting import relaxed_angles
+    from cams.rotations import interpolate_rotation
+
+    up = np.array([0.0, 0.0, 1.0])
+    length = float(np.linalg.norm(outward))
+    outward = outward / length if length > 1e-6 else up
+    side = np.cross(outward, up)
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0, 0])
+    away = outward + rng.uniform(0.3, 0.8) * up + rng.uniform(-0.4, 0.4) * side
+    away /= np.linalg.norm(away)
+    # The reach starts above the grasp (never from under the table), at least 17 degrees up.
+    away[2] = max(away[2], 0.3)
+    away /= np.linalg.norm(away)
+    grasp_wrist = key.wrist[0]
+    start_wrist = grasp_wrist + rng.uniform(*DATASET_REACH) * away
+    start_rotation = _random_rotation(rng, *DATASET_START_TURN) @ key.rotation[0]
+    relaxed = relaxed_angles().double().numpy()
+    start_angles = relaxed + np.radians(rng.normal(0.0, 4.0, size=(15, 3)))
+    # The pre-shape: fingers well straighter than the grasp, the thumb extended and abducted
+    # at its base (CMC bend and spread negative), so the grip opens wider than it starts.
+    open_angles = (1.0 - rng.uniform(0.6, 0.85)) * key.angles[0]
+    open_angles[12, 1] = -np.radians(rng.uniform(0.0, 10.0))
+    open_angles[12, 2] = -np.radians(rng.uniform(15.0, 30.0))
+    peak = rng.uniform(0.6, 0.75)
+    s = np.linspace(0.0, 1.0, frames)
+    u = minimum_jerk(s)[:, None]
+    # Quadratic Bezier: from H0 through a point off the grasp on the side it comes from, so
+    # the last part of the reach homes in along the direction the palm faces.
+    behind = grasp_wrist + DATASET_APPROACH_BACKOFF * outward
+    wrist = (1 - u) ** 2 * start_wrist + 2 * (1 - u) * u * behind + u**2 * grasp_wrist
+    turn = minimum_jerk(np.clip(s / 0.85, 0.0, 1.0))
+    rotation = np.stack(
+        [interpolate_rotation(start_rotation, key.rotation[0], float(w)) for w in turn]
+    )
+    opening = minimum_jerk(np.clip(s / peak, 0.0, 1.0))[:, None, None]
+    closing = minimum_jerk(np.clip((s - peak) / (1.0 - peak), 0.0, 1.0))[:, None, None]
+    angles = start_angles + (open_angles - start_angles) * opening
+    angles = angles + (key.angles[0] - open_angles) * closing
+    wrist[-1], rotation[-1], angles[-1] = grasp_wrist, key.rotation[0], key.angles[0]
+    return _Track(rotation, wrist, np.clip(angles, *_limits()))
+
+
+def _limits() -> tuple[np.ndarray, np.ndarray]:
+    """(15, 3) lower and upper anatomical limits, radians."""
+    from cams.hand.anatomy import JOINT_LIMITS_DEG
+
+    limits = np.radians(np.array(JOINT_LIMITS_DEG))
+    return limits[..., 0], limits[..., 1]
+
+
+def _refine_frames(first: int, last: int, stride: int, from_end: bool = False) -> np.ndarray:
+    """Every ``stride``-th frame from ``first`` to ``last``, both ends included; evenly spaced
+    from ``first`` on (the odd gap at the end), or from ``last`` back (``from_end``)."""
+    if from_end:
+        return np.array(sorted({first, *range(last, first - 1, -stride)}))
+    return np.array(sorted({*range(first, last + 1, stride), last}))
+
+
+def _spread_corrections(plan: _Track, refined: _Track, ids: np.ndarray, settle: bool) -> _Track:
+    """The plan with the refinement's corrections at ``ids`` spread to every frame between.
+
+    The corrections (wrist offsets, angle offsets, rotation vectors of ``R_refined R_plan^T``)
+    follow a cubic spline through the refined frames, so velocities and accelerations stay
+    continuous (a piecewise-linear spread would kink at every refined frame). It starts with
+    zero slope (the first refined frame continues the plan), and with ``settle`` ends with zero
+    slope too (the hand arrives at rest).
+    """
+    from scipy.interpolate import CubicSpline
+
+    from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
+    lo, hi = int(ids[0]), int(ids[-1])
+    span = np.arange(lo, hi + 1)
+    out = _Track(plan.rotation.copy(), plan.wrist.copy(), plan.angles.copy())
+    if len(ids) < 2:
+        return out
+    turn = matrix_to_axis_angle(refined.rotation @ np.swapaxes(plan.rotation[ids], -1, -2))
+    values = np.concatenate(
+        [
+            refined.wrist - plan.wrist[ids],
+            (refined.angles - plan.angles[ids]).reshape(len(ids), -1),
+            turn,
+        ],
+        axis=1,
+    )
+    flat = (1, np.zeros(values.shape[1]))
+    end: tuple[int, np.ndarray] | str = flat if settle else "natural"
+    spread = CubicSpline(ids, values, axis=0, bc_type=(flat, end))(span)
+    out.wrist[lo : hi + 1] += spread[:, :3]
+    out.angles[lo : hi + 1] += spread[:, 3:48].reshape(-1, 15, 3)
+    out.rotation[lo : hi + 1] = axis_angle_to_matrix(spread[:, 48:]) @ plan.rotation[lo : hi + 1]
+    out.angles = np.clip(out.angles, *_limits())
+    return out
+
+
+def _refine_approach(
+    solver: _Solver, plan: _Track, part_poses: np.ndarray, steps: int, stride: int
+) -> _Track:
+    from cams.fitting import FitTargets, FitWeights
+
+    frames = len(plan.wrist)
+    first = frames // 2
+    ids = _refine_frames(first, frames - 1, stride, from_end=True)
+    if steps == 0 or len(ids) < 2:
+        return plan
+    fixed = np.zeros((1, len(ids)), dtype=bool)
+    fixed[0, [0, -1]] = True  # continuity with the plan before, and the keyframe
+    sub = plan.frames(ids)
+    targets = FitTargets(
+        meshes=solver.meshes,
+        part_poses=solver.poses_with_table(part_poses[ids])[None],
+        prior_angles=sub.angles[None],
+        wrist_reference=sub.wrist[None],
+        fixed_frames=fixed,
+    )
+    weights = FitWeights(
+        penetration=3e4, pose_prior=1.0, wrist_anchor=200.0, joint_velocity=50.0,
+        joint_acceleration=2000.0,
+    )  # fmt: skip
+    refined = solver.fit(sub, targets, weights, steps, lr=_REFINE_LR)
+    return _spread_corrections(plan, refined, ids, settle=True)
+
+
+def _carry(key: _Track, motion: np.ndarray) -> _Track:
+    """The keyframe hand moved by per-frame rigid motions (T, 4, 4) of its anchor part."""
+    rotation = motion[:, :3, :3] @ key.rotation[0]
+    wrist = np.einsum("tij,j->ti", motion[:, :3, :3], key.wrist[0]) + motion[:, :3, 3]
+    angles = np.broadcast_to(key.angles[0], (len(motion), 15, 3)).copy()
+    return _Track(rotation, wrist, angles)
+
+
+@dataclass(frozen=True)
+class _Grip:
+    """Where the keyframe hand's touching pads are, each in its part's frame.
+
+    Attributes:
+        fingers: (N,) finger index (CAMS order) of each touching finger.
+        parts: (N,) the part each touches.
+        points: (N, 3) its pad point, part frame.
+        normals: (N, 3) its pad's outward normal, part frame.
+    """
+
+    fingers: np.ndarray
+    parts: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+
+    def targets(self, part_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pad targets (T, 5, 3), surface-normal targets (T, 5, 3) and weights (T, 5) with the
+        parts at ``part_poses`` (T, P, 4, 4): the grip carried along by its parts."""
+        frames = len(part_poses)
+        poses = part_poses[:, self.parts]
+        rotations, shifts = poses[..., :3, :3], poses[..., :3, 3]
+        points = np.zeros((frames, 5, 3))
+        normals = np.zeros((frames, 5, 3))
+        weights = np.zeros((frames, 5))
+        points[:, self.fingers] = np.einsum("tnij,nj->tni", rotations, self.points) + shifts
+        # The pad term turns a pad's normal against its target: the target is the pad's
+        # own normal, reversed.
+        normals[:, self.fingers] = -np.einsum("tnij,nj->tni", rotations, self.normals)
+        weights[:, self.fingers] = 1.0
+        return points, normals, weights
+
+
+def _grip(solver: _Solver, key: _Track, targets: ContactTargets, part_poses: np.ndarray) -> _Grip:
+    """The keyframe's grip: its touching pads, each held in its part's frame (poses (P, 4, 4))."""
+    from cams.hand.model import FINGERS
+
+    pads, normals = solver.pad_frames(key)
+    fingers = np.array([FINGERS.index(f) for f in targets.fingers])
+    poses = part_poses[targets.parts]
+    rotations, shifts = poses[:, :3, :3], poses[:, :3, 3]
+    local = np.einsum("nji,nj->ni", rotations, pads[0, fingers] - shifts)
+    local_normals = np.einsum("nji,nj->ni", rotations, normals[0, fingers])
+    return _Grip(fingers, targets.parts, local, local_normals)
+
+
+def _follow(
+    solver: _Solver,
+    carried: _Track,
+    key: _Track,
+    pads: np.ndarray,
+    normals: np.ndarray,
+    weights: np.ndarray,
+    part_poses: np.ndarray,
+    steps: int,
+) -> _Track:
+    """Track the grip frame by frame: each frame starts from the one before (moved with the
+    anchor part) and takes ``steps`` Adam steps toward its pad targets, out of the parts.
+
+    The parts move a few millimetres from one refined frame to the next, so a few small steps
+    follow them where one fit of the whole stage from the carried hand would have to move a
+    finger centimetres (the other part of a two-part grasp moves relative to the anchor).
+    """
+    from cams.fitting import FitTargets, FitWeights
+
+    out = _Track(carried.rotation.copy(), carried.wrist.copy(), carried.angles.copy())
+    if steps == 0:
+        return out
+    weights_1 = FitWeights(
+        pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=10.0
+    )
+    for n in range(1, len(out.wrist)):
+        # Keep the previous frame's correction of the carried wrist and orientation.
+        shift = out.wrist[n - 1] - carried.wrist[n - 1]
+        turn = out.rotation[n - 1] @ carried.rotation[n - 1].T
+        start = _Track(
+            (turn @ carried.rotation[n])[None],
+            (carried.wrist[n] + shift)[None],
+            out.angles[n - 1][None],
+        )
+        targets = FitTargets(
+            pads=pads[None, n : n + 1],
+            pad_weights=weights[None, n : n + 1],
+            pad_normals=normals[None, n : n + 1],
+            meshes=solver.meshes,
+            part_poses=solver.poses_with_table(part_poses[n : n + 1])[None],
+            prior_angles=key.angles[0],
+            wrist_reference=carried.wrist[None, n : n + 1],
+        )
+        found = solver.fit(start, targets, weights_1, steps, lr=_REFINE_LR)
+        out.rotation[n], out.wrist[n], out.angles[n] = (
+            found.rotation[0],
+            found.wrist[0],
+            found.angles[0],
+        )
+    return out
+
+
+def _refine_manipulation(
+    solver: _Solver,
+    carried: _Track,
+    key: _Track,
+    grip: _Grip,
+    part_poses: np.ndarray,
+    steps: int,
+    stride: int,
+    tracking: int,
+) -> _Track:
+    from cams.fitting import FitTargets, FitWeights
+
+    frames = len(carried.wrist)
+    ids = _refine_frames(0, frames - 1, stride)
+    if steps == 0 or len(ids) < 2:
+        return carried
+    fixed = np.zeros((1, len(ids)), dtype=bool)
+    fixed[0, 0] = True  # the keyframe
+    pads, normals, weights = grip.targets(part_poses[ids])
+    sub = _follow(
+        solver, carried.frames(ids), key, pads, normals, weights, part_poses[ids], tracking
+    )
+    fit_targets = FitTargets(
+        pads=pads[None],
+        pad_weights=weights[None],
+        pad_normals=normals[None],
+        meshes=solver.meshes,
+        part_poses=solver.poses_with_table(part_poses[ids])[None],
+        prior_angles=np.broadcast_to(key.angles[0], (1, len(ids), 15, 3)),
+        wrist_reference=sub.wrist[None],
+        fixed_frames=fixed,
+    )
+    fit_weights = FitWeights(
+        pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=100.0,
+        joint_velocity=20.0, joint_acceleration=50.0,
+    )  # fmt: skip
+    refined = solver.fit(sub, fit_targets, fit_weights, steps, lr=_REFINE_LR)
+    return _spread_corrections(carried, refined, ids, settle=False)
+
+
+def _assemble_pose(solver: _Solver, track: _Track) -> np.ndarray:
+    """(T, 48) MANO axis-angle of a track."""
+    from cams.fitting import variables_to_pose
+
+    pose, _ = variables_to_pose(solver.rig, solver.variables(track))
+    return pose[0].detach().double().numpy()
+
+
+def generate_sequence(
+    spec: SequenceSpec,
+    settings: GeneratorSettings | None = None,
+    modes_folder: str | os.PathLike[str] | None = None,
+    mano_dir: str | os.PathLike[str] | None = None,
+) -> GeneratedSequence:
+    """Generate one demonstration (see the module docstring).
+
+    Args:
+        spec: what to generate.
+        settings: the generator's settings (the defaults if None).
+        modes_folder: a folder of grasp-mode files (``CATEGORY.json``); the built-in modes if
+            None.
+        mano_dir: where MANO is, for ``spec.hand == "mano"``.
+
+    Raises:
+        InvalidInputError: an unknown category, hand kind or mode name.
+    """
+    settings = settings or GeneratorSettings()
+    if spec.category not in CATEGORIES:
+        raise InvalidInputError(
+            f"unknown category {spec.category!r}; CAMS knows {sorted(CATEGORIES)}"
+        )
+    if spec.hand not in HAND_KINDS:
+        raise InvalidInputError(f"hand must be one of {list(HAND_KINDS)}, got {spec.hand!r}")
+    folder = None if modes_folder is None else os.fspath(modes_folder)
+    mode = _mode(spec.category, spec.mode, folder)
+    with _one_torch_thread():
+        return _generate(spec, settings, mode, None if mano_dir is None else os.fspath(mano_dir))
+
+
+def _generate(
+    spec: SequenceSpec, settings: GeneratorSettings, mode: GraspMode, mano_dir: str | None
+) -> GeneratedSequence:
+    rng = _rng(spec)
+    obj = generate(spec.category, spec.instance)
+    goals = _goals_with_timing(obj, rng, settings.timing_jitter)
+    trajectory: ObjectTrajectory = object_trajectory(obj, goals)
+    rig = _rig(spec.hand, mano_dir)
+    shape = _hand_shape(spec.hand, rig, rng, settings.hand_scale_jitter)
+    targets = instantiate(mode, obj, rng)
+    # The shape scales the built-in hand (1 unit: 10 %); MANO's fingers keep their thickness.
+    scale = 1.0 + 0.1 * float(shape[0]) if spec.hand == "builtin" else 1.0
+    solver = _Solver(rig, shape, obj, scale * _finger_thickness(spec.hand, mano_dir))
+    grasp = int(trajectory.stage_boundaries[1])
+    poses = trajectory.part_poses
+    anchor = obj.part_names.index(mode.anchor)
+    key = _solve_keyframe(
+        solver, mode, targets, poses[grasp], poses[grasp, anchor], settings.keyframe_steps
+    )
+    # The hand comes from behind its palm: the side opposite the one the palm faces.
+    behind_palm = -(poses[grasp, anchor, :3, :3] @ mode.palm_normal)
+    plan = _plan_approach(key, behind_palm, grasp + 1, rng)
+    approach = _refine_approach(
+        solver, plan, poses[: grasp + 1], settings.approach_steps, settings.stride
+    )
+    # The anchor part's motion from the grasp frame on: world_t @ world_grasp^-1.
+    anchor_motion = poses[grasp:, anchor] @ np.linalg.inv(poses[grasp, anchor])
+    carried = _carry(key, anchor_motion)
+    grip = _grip(solver, key, targets, poses[grasp])
+    manipulation = _refine_manipulation(
+        solver,
+        carried,
+        key,
+        grip,
+        poses[grasp:],
+        settings.manipulation_steps,
+        settings.stride,
+        settings.tracking_steps,
+    )
+    track = _Track(
+        np.concatenate([approach.rotation, manipulation.rotation[1:]]),
+        np.concatenate([approach.wrist, manipulation.wrist[1:]]),
+        np.concatenate([approach.angles, manipulation.angles[1:]]),
+    )
+    motion = Motion(
+        hand=HandSpec(spec.hand, "right", shape),
+        hand_pose=_assemble_pose(solver, track),
+        wrist=track.wrist,
+        object=obj,
+        part_poses=trajectory.part_poses,
+        joint_values=trajectory.joint_values,
+        joint_names=trajectory.joint_names,
+        stage_boundaries=trajectory.stage_boundaries,
+        stage_names=trajectory.stage_names,
+        method=METHOD,
+        seed=spec.seed,
+        cams_version=__version__,
+    )
+    return GeneratedSequence(motion=motion, targets=targets, grasp_frame=grasp)

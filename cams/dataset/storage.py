@@ -1,0 +1,503 @@
+"""A dataset on disk: one motion file per sequence, a manifest, resumable runs.
+
+Layout of a dataset folder::
+
+    DIR/manifest.json                                  what the dataset is and holds
+    DIR/CATEGORY-SPLIT-iINSTANCE-MODE-sSEED.npz        one motion file per sequence
+    DIR/.progress/NAME.json                            while a run goes on: each finished one
+
+``manifest.json`` (format ``cams-dataset``, version 1) holds the generator's version and every
+parameter the files depend on, ``status`` ("incomplete" until every sequence is written, then
+"complete") and, once complete, one record per sequence in plan order: its file, category,
+instance seed, split, grasp mode, sequence seed, hand, frame counts and its scores
+(:func:`cams.metrics.score_file` of the written file: Pen %, Mov, Art, deepest penetration,
+contact ratio).
+
+Every file is written atomically (:mod:`cams.io.atomic`): a motion file first, then its record
+in ``.progress/``, so a run killed at any moment leaves only whole files, and ``resume``
+generates exactly the sequences without a record. The plan, the files and the manifest are pure
+functions of the parameters: a killed and resumed run writes the same bytes as one that was not
+interrupted, whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import shutil
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cams import __version__
+from cams.errors import InvalidInputError, ModelFileError, OutputFileError
+from cams.io.atomic import write_json_atomic
+from cams.jobs import JobError, run_jobs
+
+__all__ = [
+    "DATASET_FORMAT",
+    "DATASET_VERSION",
+    "MANIFEST",
+    "SPLITS",
+    "DatasetParameters",
+    "MakeReport",
+    "make_dataset",
+    "plan_dataset",
+    "read_manifest",
+    "summarize_manifest",
+]
+
+DATASET_FORMAT = "cams-dataset"
+DATASET_VERSION = 1
+MANIFEST = "manifest.json"
+#: Where a running (or killed) run keeps the record of each finished sequence.
+PROGRESS = ".progress"
+SPLITS = ("train", "test")
+#: Instance seeds are drawn from 0 .. this - 1.
+_INSTANCE_SEEDS = 1_000_000
+
+
+@dataclass(frozen=True)
+class DatasetParameters:
+    """Everything a dataset's files depend on (recorded in its manifest).
+
+    Attributes:
+        categories: the categories, in order.
+        train_instances: training instances per category.
+        test_instances: test instances per category (other shapes than the training ones).
+        sequences: sequences per instance; the modes take turns, so they are balanced.
+        seed: the dataset's seed: instance seeds and sequence seeds derive from it.
+        hand: "builtin" or "mano".
+        effort: the fits' Adam steps, as a fraction of the generator's defaults (0 < e <= 4).
+    """
+
+    categories: tuple[str, ...]
+    train_instances: int
+    test_instances: int
+    sequences: int
+    seed: int = 0
+    hand: str = "builtin"
+    effort: float = 1.0
+
+    def __post_init__(self) -> None:
+        from cams.objects.model import CATEGORIES
+
+        if not self.categories:
+            raise InvalidInputError("a dataset needs at least one category")
+        for category in self.categories:
+            if category not in CATEGORIES:
+                raise InvalidInputError(
+                    f"unknown category {category!r}; CAMS knows {sorted(CATEGORIES)}"
+                )
+        if len(set(self.categories)) != len(self.categories):
+            raise InvalidInputError("each category may be named once")
+        for name in ("train_instances", "test_instances", "sequences", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidInputError(f"{name} must be a whole number >= 0, got {value!r}")
+        if self.train_instances + self.test_instances == 0 or self.sequences == 0:
+            raise InvalidInputError("a dataset needs at least one instance and one sequence")
+        if self.hand not in ("builtin", "mano"):
+            raise InvalidInputError(f"hand must be 'builtin' or 'mano', got {self.hand!r}")
+        if not 0.0 < self.effort <= 4.0:
+            raise InvalidInputError(f"effort must lie in (0, 4], got {self.effort!r}")
+
+    def settings(self) -> Any:
+        """The generator's settings for this effort."""
+        from cams.dataset.sequence import GeneratorSettings
+
+        base = GeneratorSettings()
+
+        def scaled(steps: int) -> int:
+            return max(1, round(steps * self.effort))
+
+        return GeneratorSettings(
+            keyframe_steps=scaled(base.keyframe_steps),
+            approach_steps=scaled(base.approach_steps),
+            manipulation_steps=scaled(base.manipulation_steps),
+            tracking_steps=scaled(base.tracking_steps),
+            stride=base.stride,
+            timing_jitter=base.timing_jitter,
+            hand_scale_jitter=base.hand_scale_jitter,
+        )
+
+
+def _mode_digest(category: str, modes_folder: str | None) -> str:
+    """The SHA-256 of the category's mode definitions (built-in or from the folder)."""
+    from cams.dataset.grasp_modes import load_grasp_modes
+
+    modes = load_grasp_modes(category, modes_folder)
+    text = json.dumps(
+        [
+            {
+                "name": m.name,
+                "anchor": m.anchor,
+                "palm": [m.palm_normal.tolist(), m.palm_fingers.tolist()],
+                "curl": m.curl.tolist(),
+                "contacts": [
+                    [c.finger, c.part, c.position.tolist(), c.normal.tolist(), c.region, c.side]
+                    for c in m.contacts
+                ],
+            }
+            for m in modes
+        ],
+        sort_keys=True,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _generator_document(params: DatasetParameters, modes_folder: str | None) -> dict[str, Any]:
+    """The manifest's ``generator`` entry: what must match for two runs to be one dataset."""
+    from cams.dataset.sequence import GENERATOR_VERSION
+
+    return {
+        "name": "cams.dataset",
+        "version": GENERATOR_VERSION,
+        "cams_version": __version__,
+        "parameters": {
+            "categories": list(params.categories),
+            "train_instances": params.train_instances,
+            "test_instances": params.test_instances,
+            "sequences": params.sequences,
+            "seed": params.seed,
+            "hand": params.hand,
+            "effort": params.effort,
+            "settings": params.settings().to_json(),
+            "grasp_modes": {c: _mode_digest(c, modes_folder) for c in params.categories},
+        },
+    }
+
+
+def _instance_seeds(params: DatasetParameters, category: str) -> dict[str, list[int]]:
+    """Disjoint instance seeds for each split (train instances are never test instances)."""
+    rng = np.random.default_rng(
+        np.random.SeedSequence([params.seed, zlib.crc32(category.encode())])
+    )
+    count = params.train_instances + params.test_instances
+    seeds = [int(s) for s in rng.choice(_INSTANCE_SEEDS, size=count, replace=False)]
+    return {"train": seeds[: params.train_instances], "test": seeds[params.train_instances :]}
+
+
+def plan_dataset(params: DatasetParameters, modes_folder: str | None = None) -> list[Any]:
+    """Every sequence of the dataset (:class:`cams.dataset.sequence.SequenceSpec`), in order.
+
+    Per category and split, per instance, ``sequences`` sequences whose modes take turns
+    (starting one further with each instance), so each mode gets an equal share of every split.
+    """
+    from cams.dataset.grasp_modes import load_grasp_modes
+    from cams.dataset.sequence import SequenceSpec
+
+    specs = []
+    for category in params.categories:
+        names = [m.name for m in load_grasp_modes(category, modes_folder)]
+        k = 0  # instances of the category so far, both splits
+        for split, seeds in _instance_seeds(params, category).items():
+            for instance in seeds:
+                k += 1
+                for j in range(params.sequences):
+                    words = [params.seed, zlib.crc32(category.encode()), instance, j]
+                    seed = int(np.random.SeedSequence(words).generate_state(1)[0] % 1_000_000)
+                    mode = names[(k + j) % len(names)]
+                    specs.append(SequenceSpec(category, instance, split, mode, seed, params.hand))
+    return specs
+
+
+def _record_path(out: Path, name: str) -> Path:
+    return out / PROGRESS / f"{name}.json"
+
+
+def make_one(
+    spec: Any,
+    out: str,
+    settings: Any,
+    modes_folder: str | None = None,
+    mano_dir: str | None = None,
+) -> dict[str, Any]:
+    """Generate, write and score one sequence; write its record last. Returns the record."""
+    from cams.dataset.sequence import generate_sequence
+    from cams.metrics import score_file
+    from cams.motion import save_motion
+
+    folder = Path(out)
+    path = folder / f"{spec.name}.npz"
+    made = generate_sequence(spec, settings, modes_folder, mano_dir)
+    save_motion(made.motion, path)
+    score = score_file(path, mano_dir=mano_dir)
+    boundaries = made.motion.stage_boundaries
+    record = {
+        "file": path.name,
+        "category": spec.category,
+        "instance": spec.instance,
+        "split": spec.split,
+        "mode": spec.mode,
+        "seed": spec.seed,
+        "hand": spec.hand,
+        "frames": made.motion.frames,
+        "stage_frames": [int(b) for b in np.diff(boundaries)],
+        "grasp_frame": made.grasp_frame,
+        "scores": {
+            "pen_percent": score.pen_percent,
+            "mov": score.mov,
+            "art": score.art,
+            "max_depth_mm": score.max_depth_mm,
+            "contact_ratio": score.contact_ratio,
+        },
+    }
+    write_json_atomic(_record_path(folder, spec.name), record)
+    return record
+
+
+@dataclass(frozen=True)
+class MakeReport:
+    """What :func:`make_dataset` did.
+
+    Attributes:
+        out: the dataset folder.
+        planned: sequences the dataset holds.
+        skipped: sequences already written by an earlier run (resume).
+        made: sequences written by this run.
+        errors: the sequences that failed, one sentence each.
+        complete: whether the manifest now lists every sequence.
+        workers: worker processes used.
+    """
+
+    out: str
+    planned: int
+    skipped: int
+    made: int
+    errors: tuple[JobError, ...]
+    complete: bool
+    workers: int
+
+
+def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of a dataset folder.
+
+    Raises:
+        FileNotFoundError: no manifest there.
+        ModelFileError: the manifest is not a CAMS dataset manifest.
+    """
+    path = Path(out) / MANIFEST
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(2, "no dataset manifest", os.fspath(path)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ModelFileError(
+            f"{os.fspath(path)}: not a readable dataset manifest ({err})"
+        ) from None
+    ok = isinstance(document, dict) and document.get("format") == DATASET_FORMAT
+    ok = ok and document.get("version") == DATASET_VERSION
+    ok = ok and isinstance(document.get("generator"), dict)
+    ok = ok and isinstance(document.get("sequences"), list)
+    if not ok:
+        raise ModelFileError(
+            f"{os.fspath(path)}: not a CAMS dataset manifest (format {DATASET_FORMAT!r}, "
+            f"version {DATASET_VERSION})"
+        )
+    return document
+
+
+def _first_difference(a: Any, b: Any, where: str = "") -> str:
+    """The first key path at which two JSON documents differ ('' if equal)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            found = _first_difference(a.get(key), b.get(key), f"{where}.{key}" if where else key)
+            if found:
+                return found
+        return ""
+    return "" if a == b else (where or "the generator")
+
+
+def _check_folder(out: Path, generator: dict[str, Any], resume: bool) -> dict[str, Any] | None:
+    """The existing manifest to resume from, None for a fresh start; refuse a wrong folder."""
+    where = os.fspath(out)
+    if out.exists() and not out.is_dir():
+        raise OutputFileError(f"cannot make a dataset in {where!r}: it is a file")
+    manifest_path = out / MANIFEST
+    if not manifest_path.exists():
+        if out.is_dir() and any(out.iterdir()):
+            raise OutputFileError(
+                f"{where!r} is not empty and holds no dataset manifest: choose an empty or new "
+                "folder"
+            )
+        return None
+    manifest = read_manifest(out)
+    difference = _first_difference(manifest["generator"], generator)
+    if difference:
+        raise OutputFileError(
+            f"{where!r} holds another dataset (its {difference} differs from this run's): "
+            "choose another folder"
+        )
+    if not resume:
+        state = "is complete" if manifest.get("status") == "complete" else "was interrupted"
+        raise OutputFileError(
+            f"{where!r} already holds this dataset, which {state}: add --resume to continue it"
+        )
+    return manifest
+
+
+def _manifest(generator: dict[str, Any], records: list[dict[str, Any]] | None) -> dict[str, Any]:
+    return {
+        "format": DATASET_FORMAT,
+        "version": DATASET_VERSION,
+        "status": "complete" if records is not None else "incomplete",
+        "generator": generator,
+        "sequences": records or [],
+    }
+
+
+def _remove_stray_temporaries(out: Path) -> None:
+    """Delete the temporary files a killed run's atomic writes left (``.NAME.XXXX.tmp``)."""
+    for folder in (out, out / PROGRESS):
+        if folder.is_dir():
+            for path in folder.glob(".*.tmp"):
+                # atomic_write's temporaries: "." + the target's name + a random part + ".tmp".
+                if ".npz." in path.name or ".json." in path.name:
+                    path.unlink(missing_ok=True)
+
+
+def _done(out: Path, spec: Any, listed: dict[Any, dict[str, Any]]) -> dict[str, Any] | None:
+    """The record of a sequence an earlier run finished (in ``.progress/``, or ``listed`` by a
+    complete manifest, by file name), None if it did not."""
+    name = f"{spec.name}.npz"
+    if not (out / name).is_file():
+        return None
+    if name in listed:
+        return listed[name]
+    path = _record_path(out, spec.name)
+    if not path.is_file():
+        return None
+    try:
+        record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None  # a damaged record: make the sequence again
+    return record if record.get("file") == name else None
+
+
+def make_dataset(
+    out: str | os.PathLike[str],
+    params: DatasetParameters,
+    workers: int | None = 1,
+    resume: bool = False,
+    progress: Callable[[str], None] | None = None,
+    modes_folder: str | os.PathLike[str] | None = None,
+    mano_dir: str | os.PathLike[str] | None = None,
+    planned: Callable[[int, int], None] | None = None,
+) -> MakeReport:
+    """Make (or, with ``resume``, continue) the dataset ``params`` in the folder ``out``.
+
+    Args:
+        out: the dataset folder: new, empty, or (with ``resume``) holding this same dataset.
+        params: the dataset's parameters.
+        workers: worker processes (:func:`cams.jobs.run_jobs`); None or 0: one per core.
+        resume: continue a run that stopped; only sequences without a record are made.
+        progress: called with each sequence's name when it is done.
+        modes_folder: grasp-mode files (``CATEGORY.json``) to use instead of the built-in ones.
+        mano_dir: where MANO is, for ``params.hand == "mano"``.
+        planned: called once with (sequences to make now, sequences already made).
+
+    Returns:
+        :class:`MakeReport`; the manifest lists the sequences only when ``complete``.
+
+    Raises:
+        OutputFileError: ``out`` holds something else (another dataset, other files), already
+            holds this dataset and ``resume`` was not given, or cannot be written.
+        ModelFileError: its manifest is damaged, or a grasp-mode file is invalid.
+    """
+    folder = Path(out)
+    modes = None if modes_folder is None else os.fspath(modes_folder)
+    generator = _generator_document(params, modes)
+    existing = _check_folder(folder, generator, resume)
+    specs = plan_dataset(params, modes)
+    if existing is None:
+        write_json_atomic(folder / MANIFEST, _manifest(generator, None))
+    _remove_stray_temporaries(folder)
+    listed = {
+        r.get("file"): r for r in (existing or {}).get("sequences", []) if isinstance(r, dict)
+    }
+    done = {spec.name: _done(folder, spec, listed) for spec in specs}
+    pending = [spec for spec in specs if done[spec.name] is None]
+    if planned is not None:
+        planned(len(pending), len(specs) - len(pending))
+    job = functools.partial(
+        make_one,
+        out=os.fspath(folder),
+        settings=params.settings(),
+        modes_folder=modes,
+        mano_dir=None if mano_dir is None else os.fspath(mano_dir),
+    )
+    results = run_jobs(job, pending, workers, progress, label=lambda spec: spec.name)
+    for spec, outcome in zip(pending, results.outcomes, strict=True):
+        if not isinstance(outcome, JobError):
+            done[spec.name] = outcome
+    complete = all(done[spec.name] is not None for spec in specs)
+    if complete:
+        records = [done[spec.name] for spec in specs]
+        write_json_atomic(folder / MANIFEST, _manifest(generator, records))  # type: ignore[arg-type]
+        shutil.rmtree(folder / PROGRESS, ignore_errors=True)
+    return MakeReport(
+        out=os.fspath(folder),
+        planned=len(specs),
+        skipped=len(specs) - len(pending),
+        made=len(results.values),
+        errors=tuple(results.errors),
+        complete=complete,
+        workers=results.workers,
+    )
+
+
+def _mean(values: Sequence[float | None]) -> float | None:
+    present = [v for v in values if v is not None]
+    return float(np.mean(present)) if present else None
+
+
+def _scores(records: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "sequences": len(records),
+        "pen_percent": _mean([r["scores"]["pen_percent"] for r in records]),
+        "mov": _mean([r["scores"]["mov"] for r in records]),
+        "art": _mean([r["scores"]["art"] for r in records]),
+    }
+
+
+def summarize_manifest(manifest: dict[str, Any]) -> dict[str, Any]:
+    """Counts per (category, split, mode) and mean scores per category and overall.
+
+    Returns:
+        ``{"status", "generator", "groups": [{category, split, mode, sequences, instances,
+        frames}], "per_category": {category: scores}, "overall": scores}`` with ``scores`` =
+        ``{sequences, pen_percent, mov, art}``.
+    """
+    records = manifest["sequences"]
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for record in records:
+        key = (record["category"], record["split"], record["mode"])
+        groups.setdefault(key, []).append(record)
+    rows = [
+        {
+            "category": category,
+            "split": split,
+            "mode": mode,
+            "sequences": len(members),
+            "instances": len({m["instance"] for m in members}),
+            "frames": int(sum(m["frames"] for m in members)),
+        }
+        for (category, split, mode), members in sorted(groups.items())
+    ]
+    categories = sorted({r["category"] for r in records})
+    return {
+        "status": manifest.get("status"),
+        "generator": manifest["generator"],
+        "groups": rows,
+        "per_category": {
+            c: _scores([r for r in records if r["category"] == c]) for c in categories
+        },
+        "overall": _scores(records),
+    }
