@@ -158,3 +158,16 @@ MOTION_JOINT_LIMIT_TOLERANCE = 0.01
 #: so the last millimetres are approached with tiny steps; 0.95 converged tip targets to under
 #: 1 mm in 300 steps where 0.999 left 3 mm (tests/test_fitting_fit.py).
 FIT_ADAM_BETAS = (0.9, 0.95)
+
+# Mov: parts resting on each other (cams.metrics.physics).
+#: A part's vertex within this distance of the other part's surface, outside or inside, rests
+#: on it (metres): the table's 5 mm. Deeper vertices are the parts' modelled overlap (a pivot).
+PART_CONTACT_DISTANCE = 0.005
+#: Part-on-part contacts sampled per ordered pair of parts and frame for Mov, like the table's.
+MOV_PART_CONTACT_SAMPLES = 20
+#: Part-on-part contacts nearer their joint's axis than this fraction of the two parts' smaller
+#: mean vertex distance from it (dimensionless) are the joint's own knuckle, lug or pivot,
+#: touching at every angle: they push only along the axis (counted in full they would hold an
+#: open lid up). Measured on the generators (laptop, bucket, pliers, scissors, seeds 0-4):
+#: resting contacts lie at 0.97-3.2 of it, an open joint's knuckle contacts at 0.04-0.46.
+PART_CONTACT_AXIS_CLEARANCE = 0.5

@@ -1,5 +1,6 @@
 """A second scorer, written straight from the definitions in cams/metrics/physics.py with
-numpy, scipy (nnls, Rotation) and trimesh (inside tests, point-triangle distances): slow,
+numpy, scipy (nnls, Rotation) and trimesh (inside tests, point-triangle distances, proximity
+for the part-on-part contacts): slow,
 plain, and independent of the Rust engine. Used by the tests and bench/bench_score.py.
 """
 
@@ -70,6 +71,42 @@ def contacts(part_vertices, part_faces, hand, pose, contact_distance):
     return mask, depth, points, normals
 
 
+def part_contacts(obj, poses, joint, i, j, p):
+    """Per frame: part i's vertices within part_contact_distance of part j's surface (either
+    side), as (points, normals, thrust flags) in the world; near the joint's axis the normal is
+    replaced by its component along the axis and the contact is a thrust."""
+    mesh = trimesh.Trimesh(obj.parts[j].vertices, obj.parts[j].faces, process=False)
+    names = obj.part_names
+    lo, hi = mesh.bounds
+    out = []
+    for t in range(poses.shape[0]):
+        r, x = poses[t, j, :3, :3], poses[t, j, :3, 3]
+        world_i = obj.parts[i].vertices @ poses[t, i, :3, :3].T + poses[t, i, :3, 3]
+        world_j = obj.parts[j].vertices @ r.T + x
+        local = (world_i - x) @ r
+        d = p.part_contact_distance
+        near = np.flatnonzero(np.all((local >= lo - d) & (local <= hi + d), axis=1))
+        frame = poses[t, names.index(joint.parent)] @ joint.origin
+        origin, axis = frame[:3, 3], frame[:3, :3] @ joint.axis
+
+        def radial(v, origin=origin, axis=axis):
+            rel = v - origin
+            return np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+
+        lever = min(radial(world_i).mean(), radial(world_j).mean())
+        points, normals, thrust = [], [], []
+        if len(near):
+            closest, dist, face = trimesh.proximity.closest_point(mesh, local[near])
+            for c, f in zip(closest[dist <= d], face[dist <= d], strict=True):
+                point, n = c @ r.T + x, r @ _normal_at(mesh, c, f)
+                on_axis = radial(point[None])[0] <= p.part_contact_axis_clearance * lever
+                points.append(point)
+                normals.append((n @ axis) * axis if on_axis else n)
+                thrust.append(on_axis)
+        out.append((np.array(points).reshape(-1, 3), np.array(normals).reshape(-1, 3), thrust))
+    return out
+
+
 def pyramid(n, ref, mu):
     t1 = np.cross(n, ref)
     t1 /= np.linalg.norm(t1)
@@ -97,6 +134,12 @@ def score(obj, hand, poses, joint_values, joint_names, p):
     def axis_at(joint, t):
         frame = poses[t, names.index(joint.parent)] @ joint.origin
         return frame[:3, 3], frame[:3, :3] @ joint.axis
+
+    resting = []  # ((i, j), per-frame contacts of part i on part j), parent on child first
+    for joint in revolute:
+        a, c = names.index(joint.parent), names.index(joint.child)
+        for i, j in ((a, c), (c, a)):
+            resting.append(((i, j), part_contacts(obj, poses, joint, i, j, p)))
 
     mov = []
     for t in range(1, frames - 1):
@@ -143,6 +186,25 @@ def score(obj, hand, poses, joint_values, joint_names, p):
                 ):
                     for f in pyramid(np.array([0.0, 0, -1]), np.array([1.0, 0, 0]), p.friction):
                         cols.append(column(k, w[i], f))
+        for (ti, tj), touches in resting:
+            points, normals, thrust = touches[t]
+            rest = [n for n, th in enumerate(thrust) if not th]
+            axial = [n for n, th in enumerate(thrust) if th]
+            for group in (rest, axial):
+                if not group:
+                    continue
+                pick = np.sort(
+                    rng.choice(group, size=min(p.part_contact_samples, len(group)), replace=False)
+                )
+                refs = rng.normal(size=(len(pick), 3)) if group is rest else None
+                for m, n in enumerate(pick):
+                    forces = (
+                        pyramid(normals[n], refs[m], p.friction)
+                        if refs is not None
+                        else [-normals[n]]
+                    )
+                    for f in forces:
+                        cols.append(column(tj, points[n], f) + column(ti, points[n], -f))
         for joint in revolute:
             a, c = names.index(joint.parent), names.index(joint.child)
             origin, axis = axis_at(joint, t)

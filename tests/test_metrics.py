@@ -203,6 +203,9 @@ def test_the_defaults_live_in_constants_only():
         "table_samples": "MOV_TABLE_SAMPLES",
         "art_table_samples": "ART_TABLE_SAMPLES",
         "hinge_points": "HINGE_POINTS",
+        "part_contact_distance": "PART_CONTACT_DISTANCE",
+        "part_contact_axis_clearance": "PART_CONTACT_AXIS_CLEARANCE",
+        "part_contact_samples": "MOV_PART_CONTACT_SAMPLES",
         "residual_threshold": "MOV_RESIDUAL_THRESHOLD",
         "art_threshold": "ART_DRIVE_THRESHOLD",
         "moving_angle": "ART_MOVING_ANGLE",
@@ -232,3 +235,70 @@ def test_chunks_of_frames_do_not_change_the_scores(monkeypatch):
         assert getattr(chunked, key) == getattr(whole, key), key
     np.testing.assert_array_equal(chunked.mov_frames, whole.mov_frames)
     np.testing.assert_array_equal(chunked.art_frames, whole.art_frames)
+
+
+# --------------------------------------------------------------------------- parts on parts
+def _generated_at_rest(category, seed, fraction, frames=12):
+    """A generated object standing still with its joint at ``fraction`` of its range, the
+    hand far away: (obj, hand, poses, joint values, joint names)."""
+    from cams.objects.generators import generate
+
+    obj = generate(category, seed)
+    joint = obj.revolute_joints[0]
+    q = joint.lower + fraction * (joint.upper - joint.lower)
+    poses = np.repeat(obj.part_poses({joint.name: q})[None], frames, axis=0)
+    return obj, np.full((frames, 5, 3), 5.0), poses, np.full((frames, 1), q), (joint.name,)
+
+
+@pytest.mark.parametrize("category", ["laptop", "bucket", "pliers"])
+def test_a_closed_two_part_object_rests_on_its_own_parts(category):
+    # The hinge carries no torque about its axis: only the lid lying on the base (the bail on
+    # the bucket, one half of the pliers on the other) holds it still.
+    for seed in (0, 1):
+        s = score_sequence(*_generated_at_rest(category, seed, 0.0))
+        assert s.mov == 1.0, (category, seed)
+        assert s.pen_percent == 0.0 and s.contact_ratio == 0.0
+
+
+@pytest.mark.parametrize("category", ["laptop", "bucket"])
+def test_a_lid_standing_open_with_no_hand_still_falls(category):
+    # Near the axis the parts touch at every angle (knuckle, lugs): those contacts must not
+    # hold the lid up.
+    for fraction in (0.25, 0.5):
+        s = score_sequence(*_generated_at_rest(category, 0, fraction))
+        assert s.mov == 0.0, (category, fraction)
+    # It is the axis clearance that makes it fall: counted in full, the knuckle holds it up.
+    knuckle = ScoreParams(part_contact_axis_clearance=0.0)
+    assert score_sequence(*_generated_at_rest(category, 0, 0.5), knuckle).mov > 0.5
+
+
+def test_part_contacts_agree_with_the_reference_at_rest_and_open():
+    for category, fraction in (("laptop", 0.0), ("laptop", 0.5), ("pliers", 0.0)):
+        obj, hand, poses, q, names = _generated_at_rest(category, 1, fraction, frames=6)
+        ours = score_sequence(obj, hand, poses, q, names, ScoreParams(seed=1))
+        _, mov, _, _ = reference_score(obj, hand, poses, q, names, ScoreParams(seed=1))
+        np.testing.assert_array_equal(ours.mov_frames, mov)
+        assert ours.mov == float(fraction == 0.0)
+
+
+def test_a_lid_lifted_by_the_hand_scores_as_without_part_contacts():
+    """The generated laptop's lid opened by a grip at its front edge: every frame passes, as it
+    did before parts rested on each other; the same lid moving with the hand away fails."""
+    from cams.objects.generators import generate
+
+    obj = generate("laptop", 0)
+    joint = obj.revolute_joints[0]
+    q = np.linspace(0.4, 1.4, 12)[:, None]
+    poses = np.stack([obj.part_poses({joint.name: v}) for v in q[:, 0]])
+    lid = obj.parts[1].vertices
+    world = lid @ poses[0, 1, :3, :3].T + poses[0, 1, :3, 3]
+    frame = poses[0, 0] @ joint.origin
+    rel = world - frame[:3, 3]
+    axis = frame[:3, :3] @ joint.axis
+    radial = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+    front = lid[radial > np.quantile(radial, 0.9)]  # a grip on both faces of the front edge
+    hand = np.einsum("tab,vb->tva", poses[:, 1, :3, :3], front) + poses[:, 1, None, :3, 3]
+    held = score_sequence(obj, hand, poses, q, (joint.name,))
+    assert held.mov == 1.0 and held.contact_ratio == 1.0
+    loose = score_sequence(obj, np.full((12, 5, 3), 5.0), poses, q, (joint.name,))
+    assert loose.mov == 0.0

@@ -33,6 +33,13 @@ class ScoreParams:
             (``ART_TABLE_SAMPLES``).
         hinge_points: points along a hinge carrying the joint's reaction forces
             (``HINGE_POINTS``).
+        part_contact_distance: a part's vertex within this of another part's surface (outside
+            or inside) rests on it, for Mov, metres (``PART_CONTACT_DISTANCE``).
+        part_contact_axis_clearance: part-on-part contacts nearer the joint's axis than this
+            fraction of the two parts' smaller mean vertex distance from it are the joint's own
+            knuckle or pivot and push only along the axis (``PART_CONTACT_AXIS_CLEARANCE``).
+        part_contact_samples: part-on-part contacts sampled per ordered pair of parts and frame
+            for Mov (``MOV_PART_CONTACT_SAMPLES``).
         residual_threshold: a Mov frame passes when the NNLS residual of the wrench balance,
             in units of the part's weight, is below this (``MOV_RESIDUAL_THRESHOLD``).
         art_threshold: an Art frame passes when both parts can be driven past this normalised
@@ -53,6 +60,9 @@ class ScoreParams:
     table_samples: int = constants.MOV_TABLE_SAMPLES
     art_table_samples: int = constants.ART_TABLE_SAMPLES
     hinge_points: int = constants.HINGE_POINTS
+    part_contact_distance: float = constants.PART_CONTACT_DISTANCE
+    part_contact_axis_clearance: float = constants.PART_CONTACT_AXIS_CLEARANCE
+    part_contact_samples: int = constants.MOV_PART_CONTACT_SAMPLES
     residual_threshold: float = constants.MOV_RESIDUAL_THRESHOLD
     art_threshold: float = constants.ART_DRIVE_THRESHOLD
     moving_angle: float = constants.ART_MOVING_ANGLE

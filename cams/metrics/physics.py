@@ -21,13 +21,31 @@ steps, ``I`` the vertex inertia tensor, ``w`` their mean). Available forces: at 
 plus ``table_distance``, the same pyramid about ``+z`` (tangents along x and y); the table is
 z = 0 (CAMS's convention), or the object's lowest point at frame 0 if that is lower — the
 paper takes the lowest point at frame 0 alone, which gives an object held in the air from
-frame 0 a table to stand on; and for each
-revolute joint, at ``hinge_points`` points along the axis (spanning the parent part), equal
-and opposite forces along the two directions perpendicular to the axis, on both parts. Each
+frame 0 a table to stand on; for each revolute joint, at ``hinge_points`` points along the
+axis (spanning the parent part), equal and opposite forces along the two directions
+perpendicular to the axis, on both parts; and *part-on-part contacts* (see below). Each
 part's force rows are divided by its weight ``m g`` and torque rows by ``m g l`` (``l`` the
 mean vertex distance to the centre), so the balance is dimensionless; the frame passes when the
 non-negative least-squares residual is below ``residual_threshold``. Mov = passing frames /
 (T - 2).
+
+**Part-on-part contacts** (Mov only; Pen and Art are unchanged). Parts rest on each other: a
+closed lid on its base, a bail against its bucket, one half of pliers on the other; the hinge
+carries no torque about its axis, so without these no such object could stand still. For the
+two parts of each revolute joint, both ways round (``i`` on ``j``: parent on child, then child
+on parent), every vertex of ``i`` within ``part_contact_distance`` of ``j``'s surface (outside
+or inside; the engine's signed distance in ``j``'s frame) touches ``j`` at its closest point
+``c``, with ``j``'s outward normal ``n`` there. A contact nearer the joint's axis than
+``part_contact_axis_clearance`` times the smaller of the two parts' mean vertex distances from
+the axis is the joint's own knuckle, lug or pivot face, touching at every angle; a large force
+at its short lever would hold any torque about the axis (a friction hinge, which this scorer
+does not model), so it keeps only ``n``'s component along the axis, as a thrust without
+friction. Per ordered pair and frame, up to ``part_contact_samples`` resting contacts (the
+4-edge pyramid about ``n``, tangents from a random ``r``) and, apart, up to as many thrust
+contacts are sampled; each force acts at ``c``, pushing ``j`` into its surface and ``i``
+equally the other way (two parts' rows in one column, like the hinge's reactions). So a closed
+laptop, bucket or pair of pliers at rest passes, and a laptop lid or bucket bail standing open
+with no hand fails.
 
 **Art** (objects with a revolute joint) takes the frames where the joint moves more than
 ``moving_angle`` to the next frame, in direction ``s = sign(dq)``. About the joint's axis
@@ -41,7 +59,10 @@ Art = passing / moving frames; ``None`` for rigid objects (or when the joint nev
 **Randomness.** Frame ``t`` draws from ``numpy.random.default_rng([seed, t])``: first one
 normal 3-vector per hand contact (parts in order, vertices in index order) for the tangents,
 then for each part in order the table sample (``choice`` without replacement among its table
-vertices, in index order). Art draws from ``default_rng([seed, t, 1])``: per part in order, its
+vertices, in index order), then for each revolute joint in order and each ordered pair
+(parent on child, child on parent) the resting sample (``choice`` among its resting contacts,
+in vertex order), one normal 3-vector per chosen one for the tangents, and the thrust sample
+(``choice`` likewise). Art draws from ``default_rng([seed, t, 1])``: per part in order, its
 table pushes. Same seed, same score.
 
 **Against the paper's released metric script.** Checked on 50 motions, the scores match the
@@ -63,6 +84,9 @@ script's wherever the script is right. They differ on purpose in these ways:
 5. *Hinge precision.* The script builds the hinge-reaction columns in float32, and with them a
    hand far away from an articulated object passes Mov; here every column is float64 and such
    frames fail, as a lid moving with no hand near it should.
+6. *Parts resting on each other.* The script has no part-on-part contacts: a closed laptop or
+   bucket standing still with no hand passes there only by that float32 round-off; here it
+   passes by the contacts between its parts (see **Part-on-part contacts**).
 """
 
 from __future__ import annotations
@@ -175,6 +199,104 @@ def _contacts(
     return _Contacts(masks, points, normals, offsets, penetrating, max_depth)
 
 
+@dataclass(frozen=True)
+class _PartTouch:
+    """Part ``i`` resting on part ``j``: ``contacts`` holds ``i``'s vertices whose signed
+    distance to ``j``'s surface is within ``+-part_contact_distance``, with their closest points
+    and ``j``'s outward normals there (world frame), in the layout of the hand's contacts
+    (``contacts.at(0, t)``); ``thrust`` (N,) marks those near the joint's axis, whose normal is
+    its component along the axis."""
+
+    i: int
+    j: int
+    contacts: _Contacts
+    thrust: np.ndarray
+
+    def at(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frame ``t``'s contact points (n, 3), normals (n, 3) and thrust flags (n,)."""
+        _, points, normals = self.contacts.at(0, t)
+        span = slice(self.contacts.offsets[0][t], self.contacts.offsets[0][t + 1])
+        return points, normals, self.thrust[span]
+
+
+def _part_contacts(
+    obj: ArticulatedObject, part_poses: np.ndarray, p: ScoreParams
+) -> list[_PartTouch]:
+    """Part-on-part contacts across every revolute joint, both ways (parent on child first)."""
+    names = obj.part_names
+    out = []
+    frames = part_poses.shape[0]
+    for joint in obj.revolute_joints:
+        a, b = names.index(joint.parent), names.index(joint.child)
+        for i, j in ((a, b), (b, a)):
+            out.append(_touching_pair(obj, joint, a, i, j, part_poses, frames, p))
+    return out
+
+
+def _touching_pair(
+    obj: ArticulatedObject,
+    joint: Joint,
+    parent: int,
+    i: int,
+    j: int,
+    part_poses: np.ndarray,
+    frames: int,
+    p: ScoreParams,
+) -> _PartTouch:
+    """Part ``i`` on part ``j`` across ``joint`` (``parent`` its parent's index)."""
+    mesh = obj.parts[j].engine_mesh()
+    mask = np.zeros((frames, len(obj.parts[i].vertices)), dtype=bool)
+    points, normals, thrust = [], [], []
+    for start in range(0, frames, _FRAME_CHUNK):
+        stop = min(start + _FRAME_CHUNK, frames)
+        world = [
+            np.einsum("tab,vb->tva", part_poses[start:stop, k, :3, :3], obj.parts[k].vertices)
+            + part_poses[start:stop, k, None, :3, 3]
+            for k in (i, j)
+        ]
+        chunk = mesh.hand_part_frames(
+            world[0],
+            part_poses[start:stop, j],
+            penetration_depth=p.part_contact_distance,
+            contact_distance=p.part_contact_distance,
+            sign="winding",
+        )
+        # (t, 4, 4) axis frames: origin (t, 3), direction (t, 3), per frame.
+        frame = part_poses[start:stop, parent] @ joint.origin
+        origin, direction = frame[:, :3, 3], np.einsum("tab,b->ta", frame[:, :3, :3], joint.axis)
+
+        def radial(
+            x: np.ndarray, origin: np.ndarray = origin, d: np.ndarray = direction
+        ) -> np.ndarray:
+            rel = x - origin[:, None]
+            along = np.einsum("tva,ta->tv", rel, d)
+            return np.linalg.norm(rel - along[..., None] * d[:, None], axis=-1)
+
+        lever = np.minimum(radial(world[0]).mean(axis=1), radial(world[1]).mean(axis=1))
+        touch = chunk.contact & (chunk.depth <= p.part_contact_distance)
+        mask[start:stop] = touch
+        points.append(chunk.contact_points[touch])
+        # Near the axis the parts touch through the joint itself (knuckle, lug, pivot face),
+        # touching at every angle: a large force at a short lever there would hold any torque
+        # about the axis, a friction hinge the scorer does not model. Such a contact keeps only
+        # its push along the axis (a thrust, no friction): no torque about the axis.
+        near = radial(chunk.contact_points) <= p.part_contact_axis_clearance * lever[:, None]
+        n = chunk.contact_normals
+        axial = np.einsum("tva,ta->tv", n, direction)[..., None] * direction[:, None]
+        normals.append(np.where(near[..., None], axial, n)[touch])
+        thrust.append(near[touch])
+    offsets = np.concatenate([[0], np.cumsum(mask.sum(axis=1))])
+    contacts = _Contacts(
+        [mask],
+        [np.concatenate(points) if points else np.zeros((0, 3))],
+        [np.concatenate(normals) if normals else np.zeros((0, 3))],
+        [offsets],
+        0,
+        0.0,
+    )
+    return _PartTouch(i, j, contacts, np.concatenate(thrust) if thrust else np.zeros(0, bool))
+
+
 def _world(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return vertices @ pose[:3, :3].T + pose[:3, 3]
 
@@ -221,7 +343,7 @@ def score_sequence(
     pen_percent = 100.0 * contacts.penetrating / max(frames * vertices, 1)
     touching = np.any(np.stack(contacts.mask), axis=(0, 2))
     floor = _table_height(obj, part_poses)
-    mov_frames = _mov(obj, part_poses, contacts, floor, p)
+    mov_frames = _mov(obj, part_poses, contacts, _part_contacts(obj, part_poses, p), floor, p)
     art_ids, art_frames = _art(obj, part_poses, contacts, floor, joint_values, joint_names, p)
     return SequenceScore(
         pen_percent=pen_percent,
@@ -237,7 +359,12 @@ def score_sequence(
 
 # --------------------------------------------------------------------------- Mov
 def _mov(
-    obj: ArticulatedObject, poses: np.ndarray, contacts: _Contacts, floor: float, p: ScoreParams
+    obj: ArticulatedObject,
+    poses: np.ndarray,
+    contacts: _Contacts,
+    part_contacts: list[_PartTouch],
+    floor: float,
+    p: ScoreParams,
 ) -> np.ndarray:
     frames = poses.shape[0]
     if frames < 3:
@@ -297,6 +424,8 @@ def _mov(
                 up = np.tile([0.0, 0.0, -1.0], (len(chosen), 1))  # outward normal of the bottom
                 edges = friction_pyramid(up, np.tile([1.0, 0.0, 0.0], (len(chosen), 1)), p.friction)
                 columns.append(_wrench_columns(k, len(parts), world[chosen], edges, coms[k]))
+        for touch in part_contacts:
+            columns += _part_contact_columns(touch, t, rng, coms, len(parts), p)
         for joint in revolute:
             a, b = names.index(joint.parent), names.index(joint.child)
             columns.append(_hinge_columns(obj, joint, poses[t], a, b, coms, len(parts), p))
@@ -313,12 +442,44 @@ def _mov(
 def _wrench_columns(
     k: int, parts: int, points: np.ndarray, edges: np.ndarray, com: np.ndarray
 ) -> np.ndarray:
-    """(6 P, 4 N) columns: each pyramid edge's force and torque about the part's centre."""
+    """(6 P, E N) columns: each of the (N, E, 3) edges' force and torque about the part's
+    centre, applied at its point (N, 3)."""
     forces = edges.reshape(-1, 3)
-    arms = np.repeat(points - com, 4, axis=0)
+    arms = np.repeat(points - com, edges.shape[1], axis=0)
     out = np.zeros((6 * parts, len(forces)))
     out[6 * k : 6 * k + 3] = forces.T
     out[6 * k + 3 : 6 * k + 6] = np.cross(arms, forces).T
+    return out
+
+
+def _part_contact_columns(
+    touch: _PartTouch,
+    t: int,
+    rng: np.random.Generator,
+    coms: list[np.ndarray],
+    parts: int,
+    p: ScoreParams,
+) -> list[np.ndarray]:
+    """Columns of frame ``t``'s part-on-part contacts: ``j`` is pushed into its surface and
+    ``i``, resting on it, equally the other way. Resting contacts and the joint's thrust
+    contacts are sampled apart (each up to ``part_contact_samples``): a knuckle's many contacts
+    would otherwise crowd out the few a lid rests on."""
+    points, normals, thrust = touch.at(t)
+    out = []
+    for is_thrust in (False, True):
+        group = np.flatnonzero(thrust == is_thrust)
+        if not len(group):
+            continue
+        size = min(p.part_contact_samples, len(group))
+        chosen = np.sort(rng.choice(group, size=size, replace=False))
+        if is_thrust:
+            edges = -normals[chosen][:, None, :]  # the push along the axis alone, no friction
+        else:
+            edges = friction_pyramid(normals[chosen], rng.normal(size=(size, 3)), p.friction)
+        out.append(
+            _wrench_columns(touch.j, parts, points[chosen], edges, coms[touch.j])
+            + _wrench_columns(touch.i, parts, points[chosen], -edges, coms[touch.i])
+        )
     return out
 
 
