@@ -1,10 +1,14 @@
 //! [`Mesh`]: a validated, welded triangle mesh with everything the queries need precomputed.
 
+use std::collections::hash_map::RandomState;
 use std::collections::HashMap;
+use std::hash::{BuildHasher, Hash, Hasher};
+use std::sync::OnceLock;
+use std::time::Instant;
 
 use parry3d_f64::bounding_volume::Aabb;
-use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
 
+use crate::bvh::Bvh;
 use crate::error::GeomError;
 use crate::math::{point, Point3, Real, Vector3};
 use crate::query::winding::WindingTree;
@@ -12,6 +16,11 @@ use crate::query::winding::WindingTree;
 /// A triangle below this area, relative to its longest edge squared, counts as degenerate: its
 /// normal would be noise.
 const DEGENERATE_RELATIVE_AREA: Real = 1e-12;
+
+/// [`Mesh::edge_neighbours`] entry of an edge that no other face uses.
+pub const BOUNDARY_EDGE: u32 = u32::MAX;
+/// [`Mesh::edge_neighbours`] entry of an edge shared by three faces or more.
+pub const NON_MANIFOLD_EDGE: u32 = u32::MAX - 1;
 
 /// An immutable triangle mesh ready for queries. `Send + Sync`: share it across threads freely.
 ///
@@ -24,24 +33,33 @@ const DEGENERATE_RELATIVE_AREA: Real = 1e-12;
 /// Signed distances are **negative inside** and positive outside. "Inside" follows the
 /// counter-clockwise (right-hand) orientation of the faces: a closed mesh whose normals point
 /// outwards has its interior inside.
+///
+/// # Cost
+/// Building is `O(n log n)` and holds about 190 bytes per triangle (a closed mesh with half as
+/// many vertices as faces): the BVH with the triangles' corners in leaf order (about 95),
+/// normals, edge adjacency, vertex neighbours. The winding-number tree (about 130 bytes per
+/// triangle more) is built on the first query that needs it, once, even when many threads ask
+/// at the same time: pseudo-normal users never pay for it. [`Mesh::heap_bytes`] reports both.
 #[derive(Debug, Clone)]
 pub struct Mesh {
     vertices: Vec<Point3>,
     faces: Vec<[u32; 3]>,
-    /// Corners of each face, stored flat so the hot loop reads one cache line per triangle.
-    corners: Vec<[Point3; 3]>,
     source_faces: Vec<u32>,
     welded_index: Vec<u32>,
     face_normals: Vec<Vector3>,
     vertex_normals: Vec<Vector3>,
-    edge_normals: Vec<[Vector3; 3]>,
+    /// For edge `i` of each face, the other face on it, or a `*_EDGE` marker.
+    edge_neighbours: Vec<[u32; 3]>,
+    /// Sum of the face normals around each non-manifold edge, by (face, edge), sorted.
+    non_manifold_normals: Vec<((u32, u8), Vector3)>,
     neighbours_offsets: Vec<u32>,
     neighbours: Vec<u32>,
     is_closed: bool,
     is_oriented: bool,
     aabb: Aabb,
     pub(crate) bvh: Bvh,
-    pub(crate) winding: WindingTree,
+    winding: OnceLock<WindingTree>,
+    build_seconds: f64,
 }
 
 impl Mesh {
@@ -63,8 +81,15 @@ impl Mesh {
     /// assert!(mesh.is_closed() && mesh.is_oriented());
     /// ```
     pub fn new(vertices: &[[Real; 3]], faces: &[[i64; 3]]) -> Result<Self, GeomError> {
+        let start = Instant::now();
         if vertices.is_empty() || faces.is_empty() {
             return Err(GeomError::EmptyMesh);
+        }
+        // Ids are u32, and two values of it mark boundary and non-manifold edges.
+        for (what, count) in [("vertices", vertices.len()), ("faces", faces.len())] {
+            if count > (NON_MANIFOLD_EDGE - 1) as usize {
+                return Err(GeomError::TooLarge { what, count });
+            }
         }
         if let Some(index) = vertices
             .iter()
@@ -102,13 +127,9 @@ impl Mesh {
                 n_faces: faces.len(),
             });
         }
-        Ok(Self::index(
-            welded,
-            kept_faces,
-            source_faces,
-            welded_index,
-            face_normals,
-        ))
+        let mut mesh = Self::index(welded, kept_faces, source_faces, welded_index, face_normals)?;
+        mesh.build_seconds = start.elapsed().as_secs_f64();
+        Ok(mesh)
     }
 
     fn index(
@@ -117,37 +138,81 @@ impl Mesh {
         source_faces: Vec<u32>,
         welded_index: Vec<u32>,
         face_normals: Vec<Vector3>,
-    ) -> Self {
+    ) -> Result<Self, GeomError> {
         let topology = Topology::of(vertices.len(), &faces, &face_normals);
         let vertex_normals = angle_weighted_normals(&vertices, &faces, &face_normals);
-        let leaves: Vec<Aabb> = faces
-            .iter()
-            .map(|f| Aabb::from_points(f.iter().map(|&i| vertices[i as usize])))
-            .collect();
-        let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        let bvh = Bvh::build(&vertices, &faces)?;
         let aabb = Aabb::from_points(vertices.iter().copied());
-        let winding = WindingTree::build(&vertices, &faces);
-        let corners = faces
-            .iter()
-            .map(|f| f.map(|i| vertices[i as usize]))
-            .collect();
-        Self {
+        Ok(Self {
             vertices,
             faces,
-            corners,
             source_faces,
             welded_index,
             face_normals,
             vertex_normals,
-            edge_normals: topology.edge_normals,
+            edge_neighbours: topology.edge_neighbours,
+            non_manifold_normals: topology.non_manifold_normals,
             neighbours_offsets: topology.neighbours_offsets,
             neighbours: topology.neighbours,
             is_closed: topology.is_closed,
             is_oriented: topology.is_oriented,
             aabb,
             bvh,
-            winding,
+            winding: OnceLock::new(),
+            build_seconds: 0.0,
+        })
+    }
+
+    /// The winding-number tree, built on first use (once, whichever thread asks first; the
+    /// others wait for it).
+    pub(crate) fn winding_tree(&self) -> &WindingTree {
+        self.winding.get_or_init(|| WindingTree::build(&self.bvh))
+    }
+
+    /// Whether the winding-number tree has been built (by a winding query or
+    /// [`Mesh::prepare_winding`]).
+    #[must_use]
+    pub fn has_winding_tree(&self) -> bool {
+        self.winding.get().is_some()
+    }
+
+    /// Builds the winding-number tree now if no query has yet; returns the seconds its build
+    /// took (now or earlier).
+    pub fn prepare_winding(&self) -> f64 {
+        self.winding_tree().build_seconds
+    }
+
+    /// Seconds the winding-number tree's build took, or `None` while it is not built.
+    #[must_use]
+    pub fn winding_build_seconds(&self) -> Option<f64> {
+        self.winding.get().map(|tree| tree.build_seconds)
+    }
+
+    /// Seconds [`Mesh::new`] took.
+    #[must_use]
+    pub fn build_seconds(&self) -> f64 {
+        self.build_seconds
+    }
+
+    /// Heap bytes held by the mesh without its winding-number tree, and by that tree (0 until
+    /// it is built).
+    #[must_use]
+    pub fn heap_bytes(&self) -> (usize, usize) {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
         }
+        let mesh = bytes(&self.vertices)
+            + bytes(&self.faces)
+            + bytes(&self.source_faces)
+            + bytes(&self.welded_index)
+            + bytes(&self.face_normals)
+            + bytes(&self.vertex_normals)
+            + bytes(&self.edge_neighbours)
+            + bytes(&self.non_manifold_normals)
+            + bytes(&self.neighbours_offsets)
+            + bytes(&self.neighbours)
+            + self.bvh.heap_bytes();
+        (mesh, self.winding.get().map_or(0, WindingTree::heap_bytes))
     }
 
     /// The welded vertices.
@@ -186,10 +251,28 @@ impl Mesh {
         &self.vertex_normals
     }
 
-    /// Unit pseudo-normals of the three edges of each face (edge `i` joins corners `i`, `i+1`).
+    /// For edge `i` of each face (joining corners `i` and `i + 1`), the other face on it, or
+    /// [`BOUNDARY_EDGE`] or [`NON_MANIFOLD_EDGE`].
     #[must_use]
-    pub fn edge_normals(&self) -> &[[Vector3; 3]] {
-        &self.edge_normals
+    pub fn edge_neighbours(&self) -> &[[u32; 3]] {
+        &self.edge_neighbours
+    }
+
+    /// Unit pseudo-normal of edge `edge` (0, 1 or 2) of face `face`: the normalised sum of the
+    /// normals of the faces on it (the face's own normal if they cancel).
+    #[inline]
+    #[must_use]
+    pub fn edge_normal(&self, face: u32, edge: u8) -> Vector3 {
+        let own = self.face_normals[face as usize];
+        let sum = match self.edge_neighbours[face as usize][edge as usize] {
+            BOUNDARY_EDGE => own,
+            NON_MANIFOLD_EDGE => self
+                .non_manifold_normals
+                .binary_search_by(|(key, _)| key.cmp(&(face, edge)))
+                .map_or(own, |i| self.non_manifold_normals[i].1),
+            other => own + self.face_normals[other as usize],
+        };
+        sum.try_normalize(0.0).unwrap_or(own)
     }
 
     /// The welded vertices sharing an edge with vertex `v`.
@@ -223,7 +306,7 @@ impl Mesh {
     #[inline]
     #[must_use]
     pub fn triangle(&self, f: u32) -> [Point3; 3] {
-        self.corners[f as usize]
+        self.faces[f as usize].map(|i| self.vertices[i as usize])
     }
 
     /// Signed volume enclosed by the faces (positive when a closed mesh's normals point out).
@@ -251,14 +334,68 @@ impl Mesh {
     }
 }
 
+/// A vertex position's bits, hashed by a seeded multiply-xorshift: several times faster than
+/// the default `SipHash` on 24-byte keys, and the per-weld random seed keeps crafted inputs from
+/// forcing collisions.
+#[derive(PartialEq, Eq)]
+struct PositionKey([u64; 3]);
+
+impl Hash for PositionKey {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        for &x in &self.0 {
+            state.write_u64(x);
+        }
+    }
+}
+
+#[derive(Clone)]
+struct PositionHashBuilder(u64);
+
+struct PositionHasher(u64);
+
+impl BuildHasher for PositionHashBuilder {
+    type Hasher = PositionHasher;
+    fn build_hasher(&self) -> PositionHasher {
+        PositionHasher(self.0)
+    }
+}
+
+impl Hasher for PositionHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    #[inline]
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0 ^ x)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .rotate_left(29);
+    }
+
+    #[inline]
+    fn finish(&self) -> u64 {
+        // The finaliser of MurmurHash3: every input bit reaches the low and the high bits.
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+        h ^ (h >> 33)
+    }
+}
+
 /// Merges vertices with bit-identical positions (after folding -0.0 into 0.0).
 fn weld(vertices: &[[Real; 3]]) -> (Vec<Point3>, Vec<u32>) {
-    let mut first_of: HashMap<[u64; 3], u32> = HashMap::with_capacity(vertices.len());
+    let seed = RandomState::new().hash_one(vertices.len());
+    let mut first_of: HashMap<PositionKey, u32, PositionHashBuilder> =
+        HashMap::with_capacity_and_hasher(vertices.len(), PositionHashBuilder(seed));
     let mut welded = Vec::with_capacity(vertices.len());
     let welded_index = vertices
         .iter()
         .map(|v| {
-            let key = v.map(|x| (x + 0.0).to_bits());
+            let key = PositionKey(v.map(|x| (x + 0.0).to_bits()));
             *first_of.entry(key).or_insert_with(|| {
                 welded.push(point(*v));
                 (welded.len() - 1) as u32
@@ -306,75 +443,106 @@ fn angle_weighted_normals(
     normals
 }
 
-/// Edge adjacency derived once: closedness, orientation, edge pseudo-normals, vertex neighbours.
+/// Edge adjacency derived once: closedness, orientation, edge neighbours, vertex neighbours.
 struct Topology {
     is_closed: bool,
     is_oriented: bool,
-    edge_normals: Vec<[Vector3; 3]>,
+    edge_neighbours: Vec<[u32; 3]>,
+    non_manifold_normals: Vec<((u32, u8), Vector3)>,
     neighbours_offsets: Vec<u32>,
     neighbours: Vec<u32>,
 }
 
-#[derive(Default)]
-struct EdgeUse {
-    faces: u32,
-    /// +1 for each use as (low -> high), -1 for each use as (high -> low).
-    direction_balance: i32,
-    normal_sum: Vector3,
-}
-
 impl Topology {
+    /// The half-edges grouped by edge, each edge's uses in face order: a counting sort by the
+    /// edge's lower vertex, then a sort of each (small) bucket by the higher vertex.
     fn of(n_vertices: usize, faces: &[[u32; 3]], face_normals: &[Vector3]) -> Self {
-        let mut edges: HashMap<(u32, u32), EdgeUse> = HashMap::with_capacity(faces.len() * 3 / 2);
-        for (f, n) in faces.iter().zip(face_normals) {
+        let low_high = |f: &[u32; 3], i: usize| {
+            let (a, b) = (f[i], f[(i + 1) % 3]);
+            (a.min(b), a.max(b))
+        };
+        let mut bucket_start = vec![0u32; n_vertices + 1];
+        for f in faces {
             for i in 0..3 {
-                let (a, b) = (f[i], f[(i + 1) % 3]);
-                let edge = edges.entry((a.min(b), a.max(b))).or_default();
-                edge.faces += 1;
-                edge.direction_balance += if a < b { 1 } else { -1 };
-                edge.normal_sum += n;
+                bucket_start[low_high(f, i).0 as usize + 1] += 1;
             }
         }
-        let is_closed = edges.values().all(|e| e.faces == 2);
-        let is_oriented = edges
-            .values()
-            .all(|e| e.faces <= 2 && (e.faces == 1 || e.direction_balance == 0));
-        let edge_normals = faces
-            .iter()
-            .zip(face_normals)
-            .map(|(f, n)| {
-                [0, 1, 2].map(|i| {
-                    let (a, b) = (f[i], f[(i + 1) % 3]);
-                    edges[&(a.min(b), a.max(b))]
-                        .normal_sum
-                        .try_normalize(0.0)
-                        .unwrap_or(*n)
-                })
-            })
-            .collect();
-        let mut degree = vec![0u32; n_vertices + 1];
-        for &(a, b) in edges.keys() {
-            degree[a as usize + 1] += 1;
-            degree[b as usize + 1] += 1;
+        for v in 1..bucket_start.len() {
+            bucket_start[v] += bucket_start[v - 1];
         }
+        // (higher vertex, face, corner), filled in face order.
+        let mut half_edges = vec![(0u32, 0u32, 0u8); 3 * faces.len()];
+        let mut fill = bucket_start.clone();
+        for (face, f) in faces.iter().enumerate() {
+            for i in 0..3 {
+                let (low, high) = low_high(f, i);
+                half_edges[fill[low as usize] as usize] = (high, face as u32, i as u8);
+                fill[low as usize] += 1;
+            }
+        }
+        drop(fill);
+        let bucket = |low: usize| bucket_start[low] as usize..bucket_start[low + 1] as usize;
+        for low in 0..n_vertices {
+            half_edges[bucket(low)].sort_unstable();
+        }
+        let mut edge_neighbours = vec![[BOUNDARY_EDGE; 3]; faces.len()];
+        let mut non_manifold_normals = Vec::new();
+        let (mut is_closed, mut is_oriented) = (true, true);
+        let mut degree = vec![0u32; n_vertices + 1];
+        let mut unique_edges = 0usize;
+        for low in 0..n_vertices {
+            for run in half_edges[bucket(low)].chunk_by(|x, y| x.0 == y.0) {
+                unique_edges += 1;
+                let lo = low as u32;
+                let hi = run[0].0;
+                degree[lo as usize + 1] += 1;
+                degree[hi as usize + 1] += 1;
+                is_closed &= run.len() == 2;
+                match run {
+                    [_] => {}
+                    [(_, f, i), (_, g, j)] => {
+                        edge_neighbours[*f as usize][*i as usize] = *g;
+                        edge_neighbours[*g as usize][*j as usize] = *f;
+                        // Traversed once in each direction: one of the two uses starts at lo.
+                        let starts_low = |f: u32, i: u8| faces[f as usize][i as usize] == lo;
+                        is_oriented &= starts_low(*f, *i) != starts_low(*g, *j);
+                    }
+                    _ => {
+                        is_oriented = false;
+                        // Summed in face order, as every face on the edge sees it.
+                        let sum = run.iter().fold(Vector3::zeros(), |s, &(_, f, _)| {
+                            s + face_normals[f as usize]
+                        });
+                        for &(_, f, i) in run {
+                            edge_neighbours[f as usize][i as usize] = NON_MANIFOLD_EDGE;
+                            non_manifold_normals.push(((f, i), sum));
+                        }
+                    }
+                }
+            }
+        }
+        non_manifold_normals.sort_unstable_by_key(|(key, _)| *key);
         for i in 1..degree.len() {
             degree[i] += degree[i - 1];
         }
         let neighbours_offsets = degree;
         let mut fill = neighbours_offsets.clone();
-        let mut neighbours = vec![0u32; neighbours_offsets[n_vertices] as usize];
-        let mut sorted_edges: Vec<(u32, u32)> = edges.keys().copied().collect();
-        sorted_edges.sort_unstable();
-        for (a, b) in sorted_edges {
-            neighbours[fill[a as usize] as usize] = b;
-            fill[a as usize] += 1;
-            neighbours[fill[b as usize] as usize] = a;
-            fill[b as usize] += 1;
+        let mut neighbours = vec![0u32; 2 * unique_edges];
+        // Edges in (low, high) order give every vertex its neighbours in increasing order.
+        for low in 0..n_vertices {
+            for run in half_edges[bucket(low)].chunk_by(|x, y| x.0 == y.0) {
+                let (a, b) = (low as u32, run[0].0);
+                neighbours[fill[a as usize] as usize] = b;
+                fill[a as usize] += 1;
+                neighbours[fill[b as usize] as usize] = a;
+                fill[b as usize] += 1;
+            }
         }
         Self {
             is_closed,
             is_oriented,
-            edge_normals,
+            edge_neighbours,
+            non_manifold_normals,
             neighbours_offsets,
             neighbours,
         }

@@ -138,6 +138,29 @@ fn pool_for(n: usize) -> Option<Arc<ThreadPool>> {
     current_pool().filter(|pool| pool.current_num_threads() > 1)
 }
 
+/// Runs `f` on the engine's pool when `n` items of work are worth it and the pool has more
+/// than one thread, else on the calling thread. Inside `f`, [`join`] runs its halves in
+/// parallel.
+pub(crate) fn install<R: Send>(n: usize, f: impl FnOnce() -> R + Send) -> R {
+    match pool_for(n) {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }
+}
+
+/// `rayon::join` on a pool's thread (inside [`install`]); one after the other anywhere else,
+/// so the engine never starts rayon's global pool (which a forked child could not use).
+pub(crate) fn join<RA: Send, RB: Send>(
+    a: impl FnOnce() -> RA + Send,
+    b: impl FnOnce() -> RB + Send,
+) -> (RA, RB) {
+    if rayon::current_thread_index().is_some() {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
 /// Maps `f` over `0..n` on the engine's pool, in order.
 ///
 /// # Errors

@@ -2,8 +2,9 @@
 #![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
+use _geom::mesh::{BOUNDARY_EDGE, NON_MANIFOLD_EDGE};
 use _geom::{GeomError, Mesh};
-use common::{cuboid, sphere};
+use common::{cuboid, sphere, torus};
 
 #[test]
 fn rejects_bad_input_with_the_offending_index() {
@@ -97,4 +98,77 @@ fn vertex_normals_of_a_sphere_point_radially() {
 fn the_mesh_is_send_and_sync() {
     fn assert_send_sync<T: Send + Sync>() {}
     assert_send_sync::<Mesh>();
+}
+
+#[test]
+fn edge_neighbours_and_pseudo_normals_cover_manifold_boundary_and_non_manifold_edges() {
+    // Three triangles on the edge (0, 1), and one of them also has two boundary edges.
+    let v = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.5, 1.0, 0.0],
+        [0.5, -1.0, 0.3],
+        [0.5, 0.0, 1.0],
+    ];
+    let f = [[0, 1, 2], [1, 0, 3], [0, 1, 4]];
+    let mesh = Mesh::new(&v, &f).unwrap();
+    assert!(!mesh.is_closed() && !mesh.is_oriented());
+    let n = mesh.face_normals();
+    let around = (n[0] + n[1] + n[2]).normalize();
+    for face in 0..3u32 {
+        // Edge 0 of every face is (0, 1).
+        assert_eq!(mesh.edge_neighbours()[face as usize][0], NON_MANIFOLD_EDGE);
+        assert!((mesh.edge_normal(face, 0) - around).norm() < 1e-15);
+        for edge in 1..3u8 {
+            assert_eq!(
+                mesh.edge_neighbours()[face as usize][edge as usize],
+                BOUNDARY_EDGE
+            );
+            assert!((mesh.edge_normal(face, edge) - n[face as usize]).norm() < 1e-15);
+        }
+    }
+    // On a closed box every edge has one neighbour, and its pseudo-normal bisects the two.
+    let cube = common::mesh(cuboid([1.0, 1.0, 1.0]));
+    for (face, neighbours) in cube.edge_neighbours().iter().enumerate() {
+        for (edge, &other) in neighbours.iter().enumerate() {
+            assert!((other as usize) < 12 && other as usize != face);
+            let expected = (cube.face_normals()[face] + cube.face_normals()[other as usize])
+                .try_normalize(0.0)
+                .unwrap_or(cube.face_normals()[face]);
+            assert_eq!(cube.edge_normal(face as u32, edge as u8), expected);
+            // The neighbour sees this face across the same edge.
+            assert!(cube.edge_neighbours()[other as usize].contains(&(face as u32)));
+        }
+    }
+}
+
+#[test]
+fn vertex_neighbours_are_symmetric_and_in_increasing_order() {
+    let mesh = common::mesh(sphere(1.0, 10, 20));
+    for v in 0..mesh.vertices().len() as u32 {
+        let ns = mesh.neighbours(v);
+        assert!(ns.windows(2).all(|w| w[0] < w[1]), "vertex {v}: {ns:?}");
+        for &w in ns {
+            assert!(mesh.neighbours(w).contains(&v));
+        }
+    }
+    // The poles of a UV sphere touch every vertex of their ring.
+    assert_eq!(mesh.neighbours(0).len(), 20);
+}
+
+#[test]
+fn a_mesh_holds_under_200_bytes_per_triangle_until_a_winding_query() {
+    // A closed torus of 2 * 200 * 100 = 40,000 triangles and 20,000 vertices.
+    let mesh = common::mesh(torus(0.1, 0.04, 200, 100));
+    let faces = mesh.faces().len() as f64;
+    let (without_tree, tree) = mesh.heap_bytes();
+    assert_eq!(tree, 0);
+    let per_triangle = without_tree as f64 / faces;
+    assert!(per_triangle <= 200.0, "{per_triangle} bytes per triangle");
+    let _ = mesh.prepare_winding();
+    let tree_per_triangle = mesh.heap_bytes().1 as f64 / faces;
+    assert!(
+        tree_per_triangle > 0.0 && tree_per_triangle <= 160.0,
+        "{tree_per_triangle} bytes per triangle for the winding tree"
+    );
 }

@@ -153,6 +153,38 @@ impl PyMesh {
         self.mesh.area()
     }
 
+    /// Seconds the constructor took (validation, welding, normals, adjacency, BVH).
+    #[getter]
+    fn build_seconds(&self) -> f64 {
+        self.mesh.build_seconds()
+    }
+
+    /// (mesh, winding tree): heap bytes the engine holds for this mesh, and for its
+    /// winding-number tree (0 until the first winding query builds it).
+    #[getter]
+    fn heap_bytes(&self) -> (usize, usize) {
+        self.mesh.heap_bytes()
+    }
+
+    /// Whether the winding-number tree has been built.
+    #[getter]
+    fn has_winding_tree(&self) -> bool {
+        self.mesh.has_winding_tree()
+    }
+
+    /// Seconds the winding-number tree's build took, or None while it is not built.
+    #[getter]
+    fn winding_build_seconds(&self) -> Option<f64> {
+        self.mesh.winding_build_seconds()
+    }
+
+    /// Builds the winding-number tree now if no winding query has yet; returns the seconds its
+    /// build took.
+    fn prepare_winding(&self, py: Python<'_>) -> f64 {
+        let mesh = &self.mesh;
+        py.detach(|| mesh.prepare_winding())
+    }
+
     /// (2, 3) array: the bounding box's min and max corners.
     #[getter]
     fn bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {

@@ -11,7 +11,6 @@
 
 use crate::math::{Point3, Real, Vector3};
 use crate::mesh::Mesh;
-use crate::query::squared_distance_to_node;
 use crate::triangle::{closest_point, Feature};
 
 /// How the inside of a mesh is decided.
@@ -56,19 +55,6 @@ impl Mesh {
         self.closest_point_where(p, max_distance, |_| true)
     }
 
-    /// The closest point of face `face` to `p`.
-    #[inline]
-    fn closest_point_on_face(&self, p: &Point3, face: u32) -> ClosestPoint {
-        let [a, b, c] = self.triangle(face);
-        let (point, feature) = closest_point(p, &a, &b, &c);
-        ClosestPoint {
-            point,
-            face,
-            feature,
-            squared_distance: (point - p).norm_squared(),
-        }
-    }
-
     /// The closest point to `p` among the faces that `accept`, within `max_distance`.
     pub(crate) fn closest_point_where(
         &self,
@@ -81,19 +67,26 @@ impl Mesh {
         } else {
             Real::MAX
         };
-        self.bvh
-            .find_best(
-                max_cost,
-                |node, _| squared_distance_to_node(node, p),
-                |face, _| {
-                    if !accept(face) {
-                        return None;
-                    }
-                    let c = self.closest_point_on_face(p, face);
-                    Some((c.squared_distance, c))
+        let bvh = &self.bvh;
+        bvh.nearest(p, max_cost, |slot| {
+            let face = bvh.faces[slot];
+            if !accept(face) {
+                return None;
+            }
+            let [a, b, c] = &bvh.triangles[slot];
+            let (point, feature) = closest_point(p, a, b, c);
+            let squared_distance = (point - p).norm_squared();
+            Some((
+                squared_distance,
+                ClosestPoint {
+                    point,
+                    face,
+                    feature,
+                    squared_distance,
                 },
-            )
-            .map(|(_, (_, c))| c)
+            ))
+        })
+        .map(|(_, c)| c)
     }
 
     /// Unit pseudo-normal of a face feature.
@@ -102,7 +95,7 @@ impl Mesh {
     pub fn feature_normal(&self, face: u32, feature: Feature) -> Vector3 {
         match feature {
             Feature::Face => self.face_normals()[face as usize],
-            Feature::Edge(i) => self.edge_normals()[face as usize][i as usize],
+            Feature::Edge(i) => self.edge_normal(face, i),
             Feature::Vertex(i) => {
                 self.vertex_normals()[self.faces()[face as usize][i as usize] as usize]
             }
@@ -112,13 +105,26 @@ impl Mesh {
     /// Whether `p` is inside by the generalized winding number (> 1/2).
     #[must_use]
     pub fn contains_by_winding(&self, p: &Point3) -> bool {
-        self.aabb().contains_local_point(p) && self.winding.winding_number(p) > 0.5
+        self.aabb().contains_local_point(p) && self.winding_number(p) > 0.5
     }
 
-    /// Generalized winding number at `p` (fast far-field approximation).
+    /// Generalized winding number at `p` (fast far-field approximation). The first call
+    /// builds the winding-number tree.
     #[must_use]
     pub fn winding_number(&self, p: &Point3) -> Real {
-        self.winding.winding_number(p)
+        self.winding_tree().winding_number(&self.bvh, p)
+    }
+
+    /// The exact generalized winding number at `p`: every triangle's solid angle summed
+    /// (`O(n)` per point; for tests of the fast one).
+    #[must_use]
+    pub fn winding_number_exact(&self, p: &Point3) -> Real {
+        self.bvh
+            .triangles
+            .iter()
+            .map(|[a, b, c]| crate::triangle::solid_angle(p, a, b, c))
+            .sum::<Real>()
+            * crate::math::INV_FOUR_PI
     }
 
     /// Signed distance of `p` (negative inside), its closest point and the normal there.
@@ -147,7 +153,7 @@ impl Mesh {
         let normal = self.feature_normal(closest.face, closest.feature);
         let inside = match mode {
             SignMode::PseudoNormal => (p - closest.point).dot(&normal) < 0.0,
-            SignMode::Winding => self.winding.winding_number(p) > 0.5,
+            SignMode::Winding => self.winding_number(p) > 0.5,
         };
         let unsigned = closest.squared_distance.sqrt();
         SignedDistance {

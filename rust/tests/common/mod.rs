@@ -99,3 +99,68 @@ impl Rng {
         ]
     }
 }
+
+/// A closed torus about the z axis (major radius `big`, minor `small`): `nu` steps around the
+/// axis, `nv` around the tube, two outward triangles per quad.
+pub fn torus(big: f64, small: f64, nu: usize, nv: usize) -> (Vec<[f64; 3]>, Vec<[i64; 3]>) {
+    let mut v = Vec::with_capacity(nu * nv);
+    for i in 0..nu {
+        let theta = 2.0 * std::f64::consts::PI * i as f64 / nu as f64;
+        for j in 0..nv {
+            let phi = 2.0 * std::f64::consts::PI * j as f64 / nv as f64;
+            let ring = big + small * phi.cos();
+            v.push([ring * theta.cos(), ring * theta.sin(), small * phi.sin()]);
+        }
+    }
+    let id = |i: usize, j: usize| ((i % nu) * nv + j % nv) as i64;
+    let mut f = Vec::with_capacity(2 * nu * nv);
+    for i in 0..nu {
+        for j in 0..nv {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            f.push([a, b, c]);
+            f.push([a, c, d]);
+        }
+    }
+    (v, f)
+}
+
+/// `count` open boxes (a cuboid without its top, +z, face) on a grid in the z = 0 plane, with
+/// half-extents varied by `rng`: a slab of separate, open shells.
+pub fn open_boxes(count: usize, rng: &mut Rng) -> (Vec<[f64; 3]>, Vec<[i64; 3]>) {
+    let (mut v, mut f) = (Vec::new(), Vec::new());
+    for b in 0..count {
+        let h = [
+            rng.uniform(0.005, 0.015),
+            rng.uniform(0.005, 0.015),
+            rng.uniform(0.005, 0.015),
+        ];
+        let (bv, bf) = cuboid(h);
+        let centre = [(b % 15) as f64 * 0.04, (b / 15) as f64 * 0.04, 0.0];
+        let offset = v.len() as i64;
+        v.extend(
+            bv.iter()
+                .map(|p| [p[0] + centre[0], p[1] + centre[1], p[2] + centre[2]]),
+        );
+        // Faces 2 and 3 of `cuboid` are the z+ side: leave them out.
+        f.extend(
+            bf.iter()
+                .enumerate()
+                .filter(|(i, _)| *i != 2 && *i != 3)
+                .map(|(_, t)| t.map(|k| k + offset)),
+        );
+    }
+    (v, f)
+}
+
+/// Brute-force exact winding number: every triangle's solid angle summed.
+pub fn exact_winding(v: &[[f64; 3]], f: &[[i64; 3]], p: [f64; 3]) -> f64 {
+    use _geom::math::point;
+    let q = point(p);
+    f.iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| point(v[i as usize]));
+            _geom::triangle::solid_angle(&q, &a, &b, &c)
+        })
+        .sum::<f64>()
+        / (4.0 * std::f64::consts::PI)
+}
