@@ -43,6 +43,10 @@ class MeshReport:
     max_distance_mm: float
     pseudonormal_points_per_s: float
     winding_points_per_s: float
+    build_seconds: float
+    mesh_bytes: int
+    winding_tree_seconds: float
+    winding_tree_bytes: int
 
 
 def _inspect(name: str, mesh: "Mesh", points: "np.ndarray") -> MeshReport:
@@ -50,10 +54,14 @@ def _inspect(name: str, mesh: "Mesh", points: "np.ndarray") -> MeshReport:
 
     distance, rate = {}, {}
     for sign in ("pseudonormal", "winding"):
+        if sign == "winding":
+            # Built on the first winding query; built here so the rate is the query's alone.
+            mesh.prepare_winding()
         start = time.perf_counter()
         distance[sign] = mesh.signed_distance(points, sign=sign).distance
         rate[sign] = len(points) / (time.perf_counter() - start)
     pseudo, winding = distance["pseudonormal"], distance["winding"]
+    stats = mesh.build_stats
     return MeshReport(
         mesh=name,
         vertices=len(mesh.vertices),
@@ -70,6 +78,10 @@ def _inspect(name: str, mesh: "Mesh", points: "np.ndarray") -> MeshReport:
         max_distance_mm=float(pseudo.max() * 1e3),
         pseudonormal_points_per_s=rate["pseudonormal"],
         winding_points_per_s=rate["winding"],
+        build_seconds=stats.seconds,
+        mesh_bytes=stats.bytes,
+        winding_tree_seconds=stats.winding_seconds or 0.0,
+        winding_tree_bytes=stats.winding_bytes,
     )
 
 
@@ -96,7 +108,8 @@ def inspect(
 
     Half the query points are uniform in the bounding box grown by 20%, half within 2 cm of the
     surface. Both sign modes run on the same points; their agreement is a check of the mesh's
-    quality.
+    quality. Also shown: the engine's build time and memory, for the mesh and for its
+    winding-number tree (which only the winding sign needs).
     """
     import numpy as np
     from rich.console import Console
@@ -150,5 +163,25 @@ def inspect(
         "inside %: points with a negative pseudo-normal signed distance; agree %: points on "
         "which the pseudo-normal (PN) and winding-number (WN) signs agree. Open meshes have no "
         "well-defined inside; there the modes disagree and WN is the robust one.",
+        style="dim",
+    )
+    build = Table(title="Engine build: the mesh (all PN needs), then its winding-number tree (WN)")
+    build.add_column("mesh", no_wrap=True)
+    for column in ("faces", "build ms", "MiB", "B/face", "WN tree ms", "WN tree MiB"):
+        build.add_column(column, justify="right")
+    for r in rows:
+        build.add_row(
+            plain(Path(r.mesh).stem),
+            f"{r.faces:,}",
+            f"{1e3 * r.build_seconds:,.1f}",
+            f"{r.mesh_bytes / 2**20:,.2f}",
+            f"{r.mesh_bytes / r.faces:,.0f}",
+            f"{1e3 * r.winding_tree_seconds:,.1f}",
+            f"{r.winding_tree_bytes / 2**20:,.2f}",
+        )
+    out.print(build)
+    out.print(
+        "Heap the engine holds (Python's copies of the input not counted); times are the "
+        "engine's own, file reading excluded.",
         style="dim",
     )

@@ -44,8 +44,10 @@ def test_inspect_is_deterministic_for_a_seed(tmp_path):
     ]
     for run in runs:
         for row in run["meshes"]:
-            row.pop("pseudonormal_points_per_s")
-            row.pop("winding_points_per_s")
+            for timing in ("pseudonormal_points_per_s", "winding_points_per_s"):
+                row.pop(timing)
+            for timing in ("build_seconds", "winding_tree_seconds"):
+                row.pop(timing)
     assert runs[0] == runs[1]
     # A box with half the points inside its 20%-padded bounding box and half near it.
     assert 0.2 < runs[0]["meshes"][0]["pseudonormal_inside_share"] < 0.6
@@ -55,6 +57,20 @@ def test_inspect_table_output():
     result = runner.invoke(app, ["geometry", "inspect", "--points", "500"])
     assert result.exit_code == 0
     assert "laptop_base" in result.stdout and "Signed distance" in result.stdout
+    assert "Engine build" in result.stdout and "WN tree MiB" in result.stdout
+
+
+def test_inspect_reports_the_build_time_and_memory_of_mesh_and_winding_tree(tmp_path):
+    path = tmp_path / "torus.ply"
+    trimesh.creation.torus(0.1, 0.03, major_sections=64, minor_sections=32).export(path)
+    result = runner.invoke(app, ["geometry", "inspect", str(path), "--points", "500", "--json"])
+    assert result.exit_code == 0, result.output
+    (row,) = json.loads(result.stdout)["meshes"]
+    assert row["faces"] == 4096
+    assert row["build_seconds"] > 0 and row["winding_tree_seconds"] > 0
+    # The engine's heap: under 200 bytes per face for the mesh, the tree on top of it.
+    assert 100 * row["faces"] < row["mesh_bytes"] < 200 * row["faces"]
+    assert row["winding_tree_bytes"] > 0
 
 
 def _run_main(monkeypatch, capsys, args):

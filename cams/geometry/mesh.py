@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
 
@@ -28,7 +29,7 @@ from cams.io.meshfile import read_mesh_file
 if TYPE_CHECKING:
     import trimesh
 
-__all__ = ["Mesh", "SignMode"]
+__all__ = ["Mesh", "MeshBuildStats", "SignMode"]
 
 
 class SignMode(StrEnum):
@@ -41,6 +42,24 @@ class SignMode(StrEnum):
 
     PSEUDONORMAL = "pseudonormal"
     WINDING = "winding"
+
+
+@dataclass(frozen=True)
+class MeshBuildStats:
+    """What the engine spent on one mesh.
+
+    Attributes:
+        seconds: wall time of the build (validation, welding, normals, adjacency, BVH), s.
+        bytes: heap the engine holds for the mesh without its winding-number tree, bytes.
+        winding_seconds: wall time of the winding-number tree's build (s), or None while no
+            winding query (or :meth:`Mesh.prepare_winding`) has built it.
+        winding_bytes: heap that tree holds, bytes (0 until it is built).
+    """
+
+    seconds: float
+    bytes: int
+    winding_seconds: float | None
+    winding_bytes: int
 
 
 class Mesh:
@@ -173,6 +192,22 @@ class Mesh:
     def bounds(self) -> np.ndarray:
         """(2, 3) float64, min and max corners of the bounding box (read-only)."""
         return self._array("bounds")
+
+    @property
+    def build_stats(self) -> MeshBuildStats:
+        """Build time and memory of the engine's structures for this mesh, as of now."""
+        mesh_bytes, winding_bytes = self._engine.heap_bytes
+        return MeshBuildStats(
+            seconds=self._engine.build_seconds,
+            bytes=mesh_bytes,
+            winding_seconds=self._engine.winding_build_seconds,
+            winding_bytes=winding_bytes,
+        )
+
+    def prepare_winding(self) -> float:
+        """Build the winding-number tree now (the first winding query would); returns its build
+        time in seconds. The pseudo-normal sign, the closest point and contacts never need it."""
+        return self._engine.prepare_winding()
 
     # -- queries ------------------------------------------------------------------------
     def signed_distance(
