@@ -235,7 +235,12 @@ impl Bvh {
     ///
     /// `cost(slot)` gives a slot's cost (a squared distance, so the boxes' squared distances
     /// bound it from below) and a payload, or `None` to skip the slot. Depth-first, the nearer
-    /// child first; a subtree is skipped once its box is no nearer than the best so far.
+    /// child first; a subtree is skipped once its box cannot hold anything as good.
+    ///
+    /// Costs within [`TIE`] (relative) of each other count as equal, and the lowest face wins
+    /// among equals: the answer does not depend on the order the tree happens to visit
+    /// near-equidistant faces in (after a rigid motion, say, when a point is as close to a
+    /// face's interior as to its neighbour's edge, and rounding alone would pick one).
     #[inline]
     pub(crate) fn nearest<T>(
         &self,
@@ -243,12 +248,14 @@ impl Bvh {
         max_cost: Real,
         mut cost: impl FnMut(usize) -> Option<(Real, T)>,
     ) -> Option<(Real, T)> {
-        let mut best = max_cost;
-        let mut found = None;
+        // Until something is found, strictly below `max_cost`; then up to a tie with the best.
+        let mut bound = max_cost;
+        let mut lowest = Real::INFINITY;
+        let mut best: Option<(Real, u32, T)> = None;
         let mut stack = [(0u32, 0.0); MAX_DEPTH + 1];
         let mut depth = 0;
-        let root = self.nodes[0].squared_distance(p);
-        if root >= best {
+        let open = |d: Real, bound: Real, found: bool| if found { d <= bound } else { d < bound };
+        if !open(self.nodes[0].squared_distance(p), bound, false) {
             return None;
         }
         let mut id = 0u32;
@@ -256,14 +263,29 @@ impl Bvh {
             let node = &self.nodes[id as usize];
             if let Some(slots) = node.leaf() {
                 for slot in slots {
-                    if let Some((c, payload)) = cost(slot) {
-                        if c < best {
-                            best = c;
-                            found = Some((c, payload));
+                    let Some((c, payload)) = cost(slot) else {
+                        continue;
+                    };
+                    let face = self.faces[slot];
+                    let better = match &best {
+                        None => c < max_cost,
+                        Some((chosen, f, _)) => {
+                            // The lowest face among those tying with the smallest cost.
+                            let least = lowest.min(c);
+                            let ties = |x: Real| x <= least + TIE * least;
+                            !ties(*chosen) || (ties(c) && face < *f)
                         }
+                    };
+                    if better || (best.is_some() && c < lowest) {
+                        lowest = lowest.min(c);
+                        bound = lowest + TIE * lowest;
+                    }
+                    if better {
+                        best = Some((c, face, payload));
                     }
                 }
             } else {
+                let found = best.is_some();
                 let (a, b) = node.children(id);
                 let da = self.nodes[a as usize].squared_distance(p);
                 let db = self.nodes[b as usize].squared_distance(p);
@@ -272,23 +294,23 @@ impl Bvh {
                 } else {
                     (b, db, a, da)
                 };
-                if d_far < best {
+                if open(d_far, bound, found) {
                     stack[depth] = (far, d_far);
                     depth += 1;
                 }
-                if d_near < best {
+                if open(d_near, bound, found) {
                     id = near;
                     continue;
                 }
             }
-            // Back up to the nearest pending subtree that can still hold something better.
+            // Back up to the nearest pending subtree that can still hold something as good.
             loop {
                 if depth == 0 {
-                    return found;
+                    return best.map(|(c, _, payload)| (c, payload));
                 }
                 depth -= 1;
                 let (next, d) = stack[depth];
-                if d < best {
+                if open(d, bound, best.is_some()) {
                     id = next;
                     break;
                 }
@@ -296,6 +318,10 @@ impl Bvh {
         }
     }
 }
+
+/// Relative difference below which two squared distances tie in [`Bvh::nearest`] (a few
+/// hundred ulps: rounding, never geometry, at the scale of any mesh).
+const TIE: Real = 1e-13;
 
 /// Trees over more triangles than this take their top levels from the triangles' Morton
 /// order (a split at the highest bit where a node's codes differ: one binary search, no pass

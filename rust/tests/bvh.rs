@@ -119,3 +119,50 @@ fn contact_projection_still_filters_faces_by_normal_on_a_big_mesh() {
         assert!((got - expected).abs() <= 1e-12, "{got} vs {expected}");
     }
 }
+
+#[test]
+fn among_equidistant_faces_the_lowest_index_wins_whatever_the_face_order() {
+    // A 20 x 20 grid of unit squares (two triangles each), queried above grid vertices and
+    // edge midpoints: every answer is a tie between two to six faces.
+    let n = 20;
+    let v: Vec<[f64; 3]> = (0..=n)
+        .flat_map(|i| (0..=n).map(move |j| [i as f64, j as f64, 0.0]))
+        .collect();
+    let id = |i: usize, j: usize| (i * (n + 1) + j) as i64;
+    let mut f = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let points: Vec<[f64; 3]> = (0..2 * n + 1)
+        .flat_map(|i| (0..2 * n + 1).map(move |j| [i as f64 * 0.5, j as f64 * 0.5, 0.7]))
+        .collect();
+    let mut rng = Rng(31);
+    for _ in 0..4 {
+        // Shuffle the faces (Fisher-Yates): a different tree, different visiting orders.
+        for k in (1..f.len()).rev() {
+            let r = (rng.next_f64() * (k + 1) as f64) as usize;
+            f.swap(k, r.min(k));
+        }
+        let mesh = Mesh::new(&v, &f).unwrap();
+        let batch = mesh
+            .signed_distance_batch(&points, SignMode::PseudoNormal, f64::INFINITY)
+            .unwrap();
+        for (p, &face) in points.iter().zip(&batch.face) {
+            let p = point(*p);
+            let distance = |g: u32| {
+                let [a, b, c] = mesh.triangle(g);
+                (closest_point(&p, &a, &b, &c).0 - p).norm()
+            };
+            let best = (0..f.len() as u32)
+                .map(distance)
+                .fold(f64::INFINITY, f64::min);
+            let lowest = (0..f.len() as u32)
+                .find(|&g| distance(g) <= best * (1.0 + 1e-12))
+                .unwrap();
+            assert_eq!(face, i64::from(lowest), "{p:?}");
+        }
+    }
+}
