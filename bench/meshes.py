@@ -104,3 +104,84 @@ def queries(V: np.ndarray, F: np.ndarray, n: int = 100_000, seed: int = 0) -> np
     length = np.linalg.norm(offset, axis=1, keepdims=True)
     offset *= np.minimum(1.0, 0.02 / np.maximum(length, 1e-300))
     return np.concatenate([box, np.asarray(surface) + offset]).astype(np.float64)
+
+
+# --------------------------------------------------------------------------- open scans
+REPO_ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = REPO_ROOT / "tests" / "fixtures" / "objects"
+LAPTOP_DIR = REPO_ROOT / "cams" / "data" / "objects" / "metaworld_laptop"
+
+
+def _welded(path: Path) -> Mesh:
+    mesh = trimesh.load_mesh(path, process=False, force="mesh")
+    mesh.merge_vertices()
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def fixture_part(relative: str) -> Mesh:
+    """A part of the real-asset test fixtures (``tests/fixtures/objects/<relative>``), welded."""
+    return _welded(FIXTURES / relative)
+
+
+def laptop_part(name: str) -> Mesh:
+    """One STL of the Meta-World laptop shipped in ``cams/data`` (keys, top, screen: open)."""
+    return _welded(LAPTOP_DIR / f"laptop_{name}.stl")
+
+
+def open_boxes(count: int = 150, seed: int = 0) -> Mesh:
+    """A slab of ``count`` separate boxes (sides 1-3 cm) on a 4 cm grid, each without its top
+    face: ``10 * count`` triangles in ``count`` open shells."""
+    rng = np.random.default_rng(seed)
+    box = trimesh.creation.box()
+    keep = np.asarray(box.face_normals)[:, 2] < 0.5  # drop the two +z triangles
+    vs, fs = [], []
+    for i in range(count):
+        corner = [(i % 15) * 0.04, (i // 15) * 0.04, 0.0]
+        vs.append(np.asarray(box.vertices) * rng.uniform(0.01, 0.03, 3) + corner)
+        fs.append(np.asarray(box.faces)[keep] + 8 * i)
+    return np.concatenate(vs), np.concatenate(fs).astype(np.int64)
+
+
+#: YCB objects of the open-scan scene: containers, boxes and a bottle.
+YCB_SCENE = (
+    "025_mug",
+    "019_pitcher_base",
+    "024_bowl",
+    "065-a_cups",
+    "006_mustard_bottle",
+    "021_bleach_cleanser",
+    "003_cracker_box",
+    "004_sugar_box",
+)
+
+
+def ycb_open_scene(names: tuple[str, ...] = YCB_SCENE, cut: float = 0.15) -> Mesh:
+    """YCB scans (:func:`ycb`) side by side along x, 2 cm apart, each with the triangles of its
+    bottom ``cut`` of height removed (no corner above it): the open, many-part mesh a scan of
+    objects standing on a table gives. The default scene has 100,306 triangles in 8 parts."""
+    vs, fs, offset, x = [], [], 0, 0.0
+    for name in names:
+        v, f = ycb(name)
+        z = v[:, 2]
+        f = f[(v[f][:, :, 2] > z.min() + cut * np.ptp(z)).any(axis=1)]
+        v = v - [v[:, 0].min() - x, v[:, 1].mean(), 0.0]
+        x += float(np.ptp(v[:, 0])) + 0.02
+        vs.append(v)
+        fs.append(f + offset)
+        offset += len(v)
+    return np.concatenate(vs), np.concatenate(fs)
+
+
+def open_scans() -> dict[str, Mesh]:
+    """The open, many-shell meshes of the winding-number benchmark, by name."""
+    return {
+        "scissors_lower": fixture_part("sh3d_scissors/meshes/lower_half.obj"),
+        "scissors_upper": fixture_part("sh3d_scissors/meshes/upper_half.obj"),
+        "laptop_keys": laptop_part("keys"),
+        "laptop_top": laptop_part("top"),
+        "laptop_screen": laptop_part("screen"),
+        "laptop_base": fixture_part("metaworld_laptop/meshes/base.obj"),
+        "kettle": fixture_part("gr_kettle/meshes/body.obj"),
+        "open_boxes_150": open_boxes(150),
+        "ycb_scene_cut": ycb_open_scene(),
+    }
