@@ -35,11 +35,12 @@ pub const NON_MANIFOLD_EDGE: u32 = u32::MAX - 1;
 /// outwards has its interior inside.
 ///
 /// # Cost
-/// Building is `O(n log n)` and holds about 190 bytes per triangle (a closed mesh with half as
+/// Building is `O(n log n)` and holds about 175 bytes per triangle (a closed mesh with half as
 /// many vertices as faces): the BVH with the triangles' corners in leaf order (about 95),
-/// normals, edge adjacency, vertex neighbours. The winding-number tree (about 130 bytes per
-/// triangle more) is built on the first query that needs it, once, even when many threads ask
-/// at the same time: pseudo-normal users never pay for it. [`Mesh::heap_bytes`] reports both.
+/// normals, edge adjacency. Two tables are built on the first query that needs them, once, even
+/// when many threads ask at the same time: the winding-number tree (about 130 bytes per
+/// triangle), so pseudo-normal users never pay for it, and the vertex neighbours (about 14) of
+/// contact patches. [`Mesh::heap_bytes`] reports what is held.
 #[derive(Debug, Clone)]
 pub struct Mesh {
     vertices: Vec<Point3>,
@@ -52,8 +53,8 @@ pub struct Mesh {
     edge_neighbours: Vec<[u32; 3]>,
     /// Sum of the face normals around each non-manifold edge, by (face, edge), sorted.
     non_manifold_normals: Vec<((u32, u8), Vector3)>,
-    neighbours_offsets: Vec<u32>,
-    neighbours: Vec<u32>,
+    /// Built by the first [`Mesh::neighbours`] call (contact patches need it, nothing else).
+    neighbours: OnceLock<VertexNeighbours>,
     is_closed: bool,
     is_oriented: bool,
     aabb: Aabb,
@@ -152,8 +153,7 @@ impl Mesh {
             vertex_normals,
             edge_neighbours: topology.edge_neighbours,
             non_manifold_normals: topology.non_manifold_normals,
-            neighbours_offsets: topology.neighbours_offsets,
-            neighbours: topology.neighbours,
+            neighbours: OnceLock::new(),
             is_closed: topology.is_closed,
             is_oriented: topology.is_oriented,
             aabb,
@@ -194,8 +194,8 @@ impl Mesh {
         self.build_seconds
     }
 
-    /// Heap bytes held by the mesh without its winding-number tree, and by that tree (0 until
-    /// it is built).
+    /// Heap bytes held by the mesh without its winding-number tree (with the vertex neighbours
+    /// once a contact patch has built them), and by that tree (0 until it is built).
     #[must_use]
     pub fn heap_bytes(&self) -> (usize, usize) {
         fn bytes<T>(v: &Vec<T>) -> usize {
@@ -209,8 +209,10 @@ impl Mesh {
             + bytes(&self.vertex_normals)
             + bytes(&self.edge_neighbours)
             + bytes(&self.non_manifold_normals)
-            + bytes(&self.neighbours_offsets)
-            + bytes(&self.neighbours)
+            + self
+                .neighbours
+                .get()
+                .map_or(0, |n| bytes(&n.offsets) + bytes(&n.ids))
             + self.bvh.heap_bytes();
         (mesh, self.winding.get().map_or(0, WindingTree::heap_bytes))
     }
@@ -275,12 +277,14 @@ impl Mesh {
         sum.try_normalize(0.0).unwrap_or(own)
     }
 
-    /// The welded vertices sharing an edge with vertex `v`.
+    /// The welded vertices sharing an edge with vertex `v`, in increasing order (the first call
+    /// builds the table for every vertex).
     #[must_use]
     pub fn neighbours(&self, v: u32) -> &[u32] {
-        let start = self.neighbours_offsets[v as usize] as usize;
-        let end = self.neighbours_offsets[v as usize + 1] as usize;
-        &self.neighbours[start..end]
+        let n = self.neighbours.get_or_init(|| {
+            VertexNeighbours::of(self.vertices.len(), &self.faces, &self.edge_neighbours)
+        });
+        &n.ids[n.offsets[v as usize] as usize..n.offsets[v as usize + 1] as usize]
     }
 
     /// Whether every edge is shared by exactly two faces (the mesh is watertight).
@@ -443,14 +447,12 @@ fn angle_weighted_normals(
     normals
 }
 
-/// Edge adjacency derived once: closedness, orientation, edge neighbours, vertex neighbours.
+/// Edge adjacency derived once: closedness, orientation, edge neighbours.
 struct Topology {
     is_closed: bool,
     is_oriented: bool,
     edge_neighbours: Vec<[u32; 3]>,
     non_manifold_normals: Vec<((u32, u8), Vector3)>,
-    neighbours_offsets: Vec<u32>,
-    neighbours: Vec<u32>,
 }
 
 impl Topology {
@@ -488,15 +490,9 @@ impl Topology {
         let mut edge_neighbours = vec![[BOUNDARY_EDGE; 3]; faces.len()];
         let mut non_manifold_normals = Vec::new();
         let (mut is_closed, mut is_oriented) = (true, true);
-        let mut degree = vec![0u32; n_vertices + 1];
-        let mut unique_edges = 0usize;
         for low in 0..n_vertices {
             for run in half_edges[bucket(low)].chunk_by(|x, y| x.0 == y.0) {
-                unique_edges += 1;
                 let lo = low as u32;
-                let hi = run[0].0;
-                degree[lo as usize + 1] += 1;
-                degree[hi as usize + 1] += 1;
                 is_closed &= run.len() == 2;
                 match run {
                     [_] => {}
@@ -522,29 +518,60 @@ impl Topology {
             }
         }
         non_manifold_normals.sort_unstable_by_key(|(key, _)| *key);
-        for i in 1..degree.len() {
-            degree[i] += degree[i - 1];
-        }
-        let neighbours_offsets = degree;
-        let mut fill = neighbours_offsets.clone();
-        let mut neighbours = vec![0u32; 2 * unique_edges];
-        // Edges in (low, high) order give every vertex its neighbours in increasing order.
-        for low in 0..n_vertices {
-            for run in half_edges[bucket(low)].chunk_by(|x, y| x.0 == y.0) {
-                let (a, b) = (low as u32, run[0].0);
-                neighbours[fill[a as usize] as usize] = b;
-                fill[a as usize] += 1;
-                neighbours[fill[b as usize] as usize] = a;
-                fill[b as usize] += 1;
-            }
-        }
         Self {
             is_closed,
             is_oriented,
             edge_neighbours,
             non_manifold_normals,
-            neighbours_offsets,
-            neighbours,
         }
+    }
+}
+
+/// Which vertices share an edge with each vertex (compressed rows), in increasing order.
+#[derive(Debug, Clone)]
+struct VertexNeighbours {
+    offsets: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+impl VertexNeighbours {
+    /// From the edge adjacency: each edge once, from its lower face (a boundary edge from its
+    /// only face; a non-manifold one, after sorting those few, once).
+    fn of(n_vertices: usize, faces: &[[u32; 3]], edge_neighbours: &[[u32; 3]]) -> Self {
+        let mut non_manifold = Vec::new();
+        let mut edges = Vec::with_capacity(faces.len() * 3 / 2 + 1);
+        for (face, (f, others)) in faces.iter().zip(edge_neighbours).enumerate() {
+            for i in 0..3 {
+                let (a, b) = (f[i], f[(i + 1) % 3]);
+                match others[i] {
+                    NON_MANIFOLD_EDGE => non_manifold.push((a.min(b), a.max(b))),
+                    other if other == BOUNDARY_EDGE || other as usize > face => edges.push((a, b)),
+                    _ => {}
+                }
+            }
+        }
+        non_manifold.sort_unstable();
+        non_manifold.dedup();
+        edges.extend(non_manifold);
+        let mut offsets = vec![0u32; n_vertices + 1];
+        for &(a, b) in &edges {
+            offsets[a as usize + 1] += 1;
+            offsets[b as usize + 1] += 1;
+        }
+        for v in 1..offsets.len() {
+            offsets[v] += offsets[v - 1];
+        }
+        let mut fill = offsets.clone();
+        let mut ids = vec![0u32; 2 * edges.len()];
+        for (a, b) in edges {
+            ids[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+            ids[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
+        }
+        for v in 0..n_vertices {
+            ids[offsets[v] as usize..offsets[v + 1] as usize].sort_unstable();
+        }
+        Self { offsets, ids }
     }
 }

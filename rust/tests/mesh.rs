@@ -154,6 +154,37 @@ fn vertex_neighbours_are_symmetric_and_in_increasing_order() {
     }
     // The poles of a UV sphere touch every vertex of their ring.
     assert_eq!(mesh.neighbours(0).len(), 20);
+    // With a hole, a fin on one edge (three faces on it) and a loose triangle: each vertex's
+    // neighbours are exactly the other ends of its edges.
+    let (mut v, mut f) = sphere(1.0, 10, 20);
+    let _ = f.remove(30);
+    v.extend([
+        [0.0, 0.0, 2.0],
+        [3.0, 3.0, 3.0],
+        [3.0, 4.0, 3.0],
+        [4.0, 3.0, 3.0],
+    ]);
+    let n = v.len() as i64;
+    f.push([f[0][0], f[0][1], n - 4]);
+    f.push([n - 3, n - 2, n - 1]);
+    let mesh = Mesh::new(&v, &f).unwrap();
+    assert!(!mesh.is_closed() && !mesh.is_oriented());
+    let mut expected = vec![std::collections::BTreeSet::new(); mesh.vertices().len()];
+    for t in mesh.faces() {
+        for i in 0..3 {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            let _ = expected[a as usize].insert(b);
+            let _ = expected[b as usize].insert(a);
+        }
+    }
+    for (vertex, want) in expected.iter().enumerate() {
+        let got: Vec<u32> = mesh.neighbours(vertex as u32).to_vec();
+        assert_eq!(
+            got,
+            want.iter().copied().collect::<Vec<u32>>(),
+            "vertex {vertex}"
+        );
+    }
 }
 
 #[test]
