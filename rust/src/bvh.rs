@@ -248,14 +248,14 @@ impl Bvh {
         max_cost: Real,
         mut cost: impl FnMut(usize) -> Option<(Real, T)>,
     ) -> Option<(Real, T)> {
-        // Until something is found, strictly below `max_cost`; then up to a tie with the best.
+        // No box or cost above `bound` can win or tie: `max_cost` until something is found
+        // (which must be strictly below it), then the smallest cost plus its tie margin.
         let mut bound = max_cost;
         let mut lowest = Real::INFINITY;
         let mut best: Option<(Real, u32, T)> = None;
         let mut stack = [(0u32, 0.0); MAX_DEPTH + 1];
         let mut depth = 0;
-        let open = |d: Real, bound: Real, found: bool| if found { d <= bound } else { d < bound };
-        if !open(self.nodes[0].squared_distance(p), bound, false) {
+        if self.nodes[0].squared_distance(p) > bound {
             return None;
         }
         let mut id = 0u32;
@@ -266,6 +266,9 @@ impl Bvh {
                     let Some((c, payload)) = cost(slot) else {
                         continue;
                     };
+                    if c > bound {
+                        continue; // the common case: no better, no tie
+                    }
                     let face = self.faces[slot];
                     let better = match &best {
                         None => c < max_cost,
@@ -276,8 +279,8 @@ impl Bvh {
                             !ties(*chosen) || (ties(c) && face < *f)
                         }
                     };
-                    if better || (best.is_some() && c < lowest) {
-                        lowest = lowest.min(c);
+                    if c < lowest && (better || best.is_some()) {
+                        lowest = c;
                         bound = lowest + TIE * lowest;
                     }
                     if better {
@@ -285,7 +288,6 @@ impl Bvh {
                     }
                 }
             } else {
-                let found = best.is_some();
                 let (a, b) = node.children(id);
                 let da = self.nodes[a as usize].squared_distance(p);
                 let db = self.nodes[b as usize].squared_distance(p);
@@ -294,11 +296,11 @@ impl Bvh {
                 } else {
                     (b, db, a, da)
                 };
-                if open(d_far, bound, found) {
+                if d_far <= bound {
                     stack[depth] = (far, d_far);
                     depth += 1;
                 }
-                if open(d_near, bound, found) {
+                if d_near <= bound {
                     id = near;
                     continue;
                 }
@@ -310,7 +312,7 @@ impl Bvh {
                 }
                 depth -= 1;
                 let (next, d) = stack[depth];
-                if open(d, bound, best.is_some()) {
+                if d <= bound {
                     id = next;
                     break;
                 }
