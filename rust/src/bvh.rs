@@ -206,7 +206,7 @@ impl Bvh {
         if prims.len() <= TREELET {
             let _ = build_treelet(&mut nodes, &mut prims, 0, 0);
         } else {
-            let codes = morton_order(&mut prims);
+            let codes = morton_order(&mut prims)?;
             let _ = install(prims.len(), || {
                 build_top(&mut nodes, &mut prims, &codes, MORTON_BITS, 0, 0)
             });
@@ -338,7 +338,7 @@ const MORTON_BITS: u32 = 30;
 const PARALLEL_SUBTREE: usize = 1 << 15;
 
 /// Sorts `prims` by the Morton code of their box centre; returns the sorted codes.
-fn morton_order(prims: &mut Vec<Prim>) -> Vec<u32> {
+fn morton_order(prims: &mut Vec<Prim>) -> Result<Vec<u32>, GeomError> {
     let centres = Bounds::of_centres(prims);
     let scale = [0, 1, 2].map(|k| {
         let extent = centres.hi[k] - centres.lo[k];
@@ -348,24 +348,21 @@ fn morton_order(prims: &mut Vec<Prim>) -> Vec<u32> {
             0.0
         }
     });
-    let mut keyed: Vec<u64> = prims
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let cell = [0, 1, 2].map(|k| {
-                // In [0, 1023] up to rounding; the cast saturates.
-                #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
-                let q = ((p.centre(k) - centres.lo[k]) * scale[k]) as u32;
-                u64::from(q.min(1023))
-            });
-            let code = spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2;
-            (code << 32) | i as u64
-        })
-        .collect();
+    let mut keyed = map_indices(prims.len(), |i| {
+        let p = &prims[i];
+        let cell = [0, 1, 2].map(|k| {
+            // In [0, 1023] up to rounding; the cast saturates.
+            #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+            let q = ((p.centre(k) - centres.lo[k]) * scale[k]) as u32;
+            u64::from(q.min(1023))
+        });
+        let code = spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2;
+        (code << 32) | i as u64
+    })?;
     radix_sort_codes(&mut keyed);
-    let sorted: Vec<Prim> = keyed.iter().map(|&k| prims[k as u32 as usize]).collect();
+    let sorted = map_indices(keyed.len(), |i| prims[keyed[i] as u32 as usize])?;
     *prims = sorted;
-    keyed.into_iter().map(|k| (k >> 32) as u32).collect()
+    Ok(keyed.into_iter().map(|k| (k >> 32) as u32).collect())
 }
 
 /// Sorts `(code << 32) | index` keys by code, ties in index order: three stable counting
@@ -489,7 +486,16 @@ fn build_treelet(
     depth: usize,
 ) -> Bounds {
     let (boxes, centres) = (Bounds::of_boxes(prims), Bounds::of_centres(prims));
-    build_node(nodes, prims, &boxes, &centres, first_slot, depth);
+    let mut scratch = prims.to_vec();
+    build_node(
+        nodes,
+        prims,
+        &mut scratch,
+        &boxes,
+        &centres,
+        first_slot,
+        depth,
+    );
     boxes
 }
 
@@ -498,6 +504,7 @@ fn build_treelet(
 fn build_node(
     nodes: &mut Vec<Node>,
     prims: &mut [Prim],
+    scratch: &mut [Prim],
     boxes: &Bounds,
     centres: &Bounds,
     first_slot: usize,
@@ -513,12 +520,13 @@ fn build_node(
     if prims.len() <= LEAF_SIZE {
         return;
     }
-    let [low, high] = split(prims, centres, depth);
+    let [low, high] = split(prims, scratch, centres, depth);
     let mid = low.count;
     let (low_prims, high_prims) = prims.split_at_mut(mid);
     build_node(
         nodes,
         low_prims,
+        scratch,
         &low.boxes,
         &low.centres,
         first_slot,
@@ -528,6 +536,7 @@ fn build_node(
     build_node(
         nodes,
         high_prims,
+        scratch,
         &high.boxes,
         &high.centres,
         first_slot + mid,
@@ -545,7 +554,7 @@ struct Side {
 }
 
 /// Reorders `prims` into two non-empty halves, the first `count` of the first [`Side`].
-fn split(prims: &mut [Prim], centres: &Bounds, depth: usize) -> [Side; 2] {
+fn split(prims: &mut [Prim], scratch: &mut [Prim], centres: &Bounds, depth: usize) -> [Side; 2] {
     let n = prims.len();
     // Splitting at the median from here on keeps the depth under MAX_DEPTH: each level then
     // halves the count, and `depth + log2(n)` never grows.
@@ -570,7 +579,7 @@ fn split(prims: &mut [Prim], centres: &Bounds, depth: usize) -> [Side; 2] {
         let scale = BINS as f32 / extent[axis];
         let lo = centres.lo[axis];
         if let Some((bin, low_boxes, high_boxes)) = best_sah_split(prims, axis, lo, scale) {
-            let mid = partition(prims, |p| bin_of(p.centre(axis), lo, scale) <= bin);
+            let mid = partition(prims, scratch, |p| bin_of(p.centre(axis), lo, scale) <= bin);
             debug_assert!(mid > 0 && mid < n);
             // Centres lie in their own boxes, and on `axis` in their bins' range.
             let cut = lo + (bin + 1) as f32 / scale;
@@ -693,22 +702,19 @@ fn best_sah_split(
 }
 
 /// Moves the items for which `lower` holds to the front; returns how many there are.
-/// (Hoare's scheme: only misplaced pairs are swapped.)
-fn partition(prims: &mut [Prim], lower: impl Fn(&Prim) -> bool) -> usize {
-    let mut i = 0;
-    let mut j = prims.len();
-    loop {
-        while i < j && lower(&prims[i]) {
-            i += 1;
-        }
-        while i < j && !lower(&prims[j - 1]) {
-            j -= 1;
-        }
-        if i >= j {
-            return i;
-        }
-        prims.swap(i, j - 1);
-        i += 1;
-        j -= 1;
+///
+/// Without branches on the outcome (which is unpredictable): each item is written to the next
+/// free place at the front or the back of `scratch`, which is then copied back.
+fn partition(prims: &mut [Prim], scratch: &mut [Prim], lower: impl Fn(&Prim) -> bool) -> usize {
+    let n = prims.len();
+    let scratch = &mut scratch[..n];
+    let (mut front, mut back) = (0, n);
+    for p in prims.iter() {
+        let low = lower(p);
+        back -= usize::from(!low);
+        scratch[if low { front } else { back }] = *p;
+        front += usize::from(low);
     }
+    prims.copy_from_slice(scratch);
+    front
 }

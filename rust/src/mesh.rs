@@ -1,8 +1,7 @@
 //! [`Mesh`]: a validated, welded triangle mesh with everything the queries need precomputed.
 
 use std::collections::hash_map::RandomState;
-use std::collections::HashMap;
-use std::hash::{BuildHasher, Hash, Hasher};
+use std::hash::BuildHasher;
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -11,6 +10,7 @@ use parry3d_f64::bounding_volume::Aabb;
 use crate::bvh::Bvh;
 use crate::error::GeomError;
 use crate::math::{point, Point3, Real, Vector3};
+use crate::parallel::map_indices;
 use crate::query::winding::WindingTree;
 
 /// A triangle below this area, relative to its longest edge squared, counts as degenerate: its
@@ -141,7 +141,7 @@ impl Mesh {
         face_normals: Vec<Vector3>,
     ) -> Result<Self, GeomError> {
         let topology = Topology::of(vertices.len(), &faces, &face_normals);
-        let vertex_normals = angle_weighted_normals(&vertices, &faces, &face_normals);
+        let vertex_normals = angle_weighted_normals(&vertices, &faces, &face_normals)?;
         let bvh = Bvh::build(&vertices, &faces)?;
         let aabb = Aabb::from_points(vertices.iter().copied());
         Ok(Self {
@@ -338,72 +338,58 @@ impl Mesh {
     }
 }
 
-/// A vertex position's bits, hashed by a seeded multiply-xorshift: several times faster than
-/// the default `SipHash` on 24-byte keys, and the per-weld random seed keeps crafted inputs from
-/// forcing collisions.
-#[derive(PartialEq, Eq)]
-struct PositionKey([u64; 3]);
-
-impl Hash for PositionKey {
-    fn hash<H: Hasher>(&self, state: &mut H) {
-        for &x in &self.0 {
-            state.write_u64(x);
-        }
-    }
+/// The bits of a position, -0.0 folded into 0.0: equal for bit-identical positions only.
+#[inline]
+fn position_bits(p: &[Real; 3]) -> [u64; 3] {
+    p.map(|x| (x + 0.0).to_bits())
 }
 
-#[derive(Clone)]
-struct PositionHashBuilder(u64);
-
-struct PositionHasher(u64);
-
-impl BuildHasher for PositionHashBuilder {
-    type Hasher = PositionHasher;
-    fn build_hasher(&self) -> PositionHasher {
-        PositionHasher(self.0)
+/// A seeded multiply-xorshift of a position's bits, finished by the `MurmurHash3` mixer (every input
+/// bit reaches the low bits that pick a slot).
+#[inline]
+fn position_hash(bits: &[u64; 3], seed: u64) -> u64 {
+    let mut h = seed;
+    for &x in bits {
+        h = (h ^ x).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29);
     }
-}
-
-impl Hasher for PositionHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(u64::from(b));
-        }
-    }
-
-    #[inline]
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0 ^ x)
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .rotate_left(29);
-    }
-
-    #[inline]
-    fn finish(&self) -> u64 {
-        // The finaliser of MurmurHash3: every input bit reaches the low and the high bits.
-        let mut h = self.0;
-        h ^= h >> 33;
-        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
-        h ^= h >> 33;
-        h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
-        h ^ (h >> 33)
-    }
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+    h ^ (h >> 33)
 }
 
 /// Merges vertices with bit-identical positions (after folding -0.0 into 0.0).
+///
+/// An open-addressing table of welded-vertex ids (4 bytes a slot, at most half full, linear
+/// probing; a general hash map of positions would take 32 bytes a slot and miss the cache
+/// eight times as often). The seed is drawn per call, so crafted inputs cannot force
+/// collisions.
 fn weld(vertices: &[[Real; 3]]) -> (Vec<Point3>, Vec<u32>) {
+    const EMPTY: u32 = u32::MAX; // never an id: Mesh::new refuses that many vertices
     let seed = RandomState::new().hash_one(vertices.len());
-    let mut first_of: HashMap<PositionKey, u32, PositionHashBuilder> =
-        HashMap::with_capacity_and_hasher(vertices.len(), PositionHashBuilder(seed));
-    let mut welded = Vec::with_capacity(vertices.len());
+    let mask = (2 * vertices.len()).next_power_of_two().max(16) - 1;
+    let mut table = vec![EMPTY; mask + 1];
+    let mut welded: Vec<Point3> = Vec::with_capacity(vertices.len());
     let welded_index = vertices
         .iter()
         .map(|v| {
-            let key = PositionKey(v.map(|x| (x + 0.0).to_bits()));
-            *first_of.entry(key).or_insert_with(|| {
-                welded.push(point(*v));
-                (welded.len() - 1) as u32
-            })
+            let bits = position_bits(v);
+            // Truncating the hash to the table's size is the point.
+            #[allow(clippy::cast_possible_truncation)]
+            let mut slot = position_hash(&bits, seed) as usize & mask;
+            loop {
+                let id = table[slot];
+                if id == EMPTY {
+                    table[slot] = welded.len() as u32;
+                    welded.push(point(*v));
+                    return table[slot];
+                }
+                if position_bits(&welded[id as usize].coords.into()) == bits {
+                    return id;
+                }
+                slot = (slot + 1) & mask;
+            }
         })
         .collect();
     (welded, welded_index)
@@ -430,21 +416,32 @@ fn angle_weighted_normals(
     vertices: &[Point3],
     faces: &[[u32; 3]],
     face_normals: &[Vector3],
-) -> Vec<Vector3> {
+) -> Result<Vec<Vector3>, GeomError> {
+    // The angles (three arc cosines a face) on the pool, a chunk at a time so the scratch stays
+    // small; the sums, in face order, here.
+    const CHUNK: usize = 1 << 16;
     let mut normals = vec![Vector3::zeros(); vertices.len()];
-    for (f, n) in faces.iter().zip(face_normals) {
-        for corner in 0..3 {
-            let p = vertices[f[corner] as usize];
-            let u = vertices[f[(corner + 1) % 3] as usize] - p;
-            let w = vertices[f[(corner + 2) % 3] as usize] - p;
-            normals[f[corner] as usize] += n * u.angle(&w);
+    for (chunk, first) in faces.chunks(CHUNK).zip((0..).step_by(CHUNK)) {
+        let angles = map_indices(chunk.len(), |i| {
+            let f = &chunk[i];
+            [0, 1, 2].map(|corner| {
+                let p = vertices[f[corner] as usize];
+                let u = vertices[f[(corner + 1) % 3] as usize] - p;
+                let w = vertices[f[(corner + 2) % 3] as usize] - p;
+                u.angle(&w)
+            })
+        })?;
+        for ((f, n), angle) in chunk.iter().zip(&face_normals[first..]).zip(angles) {
+            for corner in 0..3 {
+                normals[f[corner] as usize] += n * angle[corner];
+            }
         }
     }
     for n in &mut normals {
         // A vertex that no kept face uses keeps a zero normal; no query ever lands on it.
         let _ = n.try_normalize_mut(0.0);
     }
-    normals
+    Ok(normals)
 }
 
 /// Edge adjacency derived once: closedness, orientation, edge neighbours.

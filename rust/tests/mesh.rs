@@ -203,3 +203,47 @@ fn a_mesh_holds_under_200_bytes_per_triangle_until_a_winding_query() {
         "{tree_per_triangle} bytes per triangle for the winding tree"
     );
 }
+
+#[test]
+fn welding_merges_exactly_the_bit_identical_positions_and_negative_zero() {
+    // A soup of 2,000 random triangles whose corners repeat: each distinct position once, in
+    // first-seen order, whatever the table does; -0.0 and 0.0 are one position.
+    let mut rng = common::Rng(17);
+    let pool: Vec<[f64; 3]> = (0..600).map(|_| rng.point(-1.0, 1.0)).collect();
+    let mut v = Vec::new();
+    let mut f = Vec::new();
+    for _ in 0..2000 {
+        let base = v.len() as i64;
+        for _ in 0..3 {
+            v.push(pool[(rng.next_f64() * pool.len() as f64) as usize % pool.len()]);
+        }
+        f.push([base, base + 1, base + 2]);
+    }
+    v.extend([
+        [0.0, 0.0, 5.0],
+        [-0.0, 0.0, 5.0],
+        [1.0, 0.0, 5.0],
+        [0.0, 1.0, 5.0],
+    ]);
+    let n = v.len() as i64;
+    f.push([n - 4, n - 2, n - 1]);
+    f.push([n - 3, n - 1, n - 2]);
+    let mesh = Mesh::new(&v, &f).unwrap();
+    let mut first_seen: Vec<[u64; 3]> = Vec::new();
+    for (i, p) in v.iter().enumerate() {
+        let bits = p.map(|x| (x + 0.0).to_bits());
+        let id = match first_seen.iter().position(|b| *b == bits) {
+            Some(id) => id,
+            None => {
+                first_seen.push(bits);
+                first_seen.len() - 1
+            }
+        };
+        assert_eq!(mesh.welded_index()[i] as usize, id, "input vertex {i}");
+    }
+    assert_eq!(mesh.vertices().len(), first_seen.len());
+    assert_eq!(
+        mesh.welded_index()[v.len() - 4],
+        mesh.welded_index()[v.len() - 3]
+    );
+}
