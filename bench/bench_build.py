@@ -2,7 +2,8 @@
 
 For each torus size (``bench/meshes.py``), each structure is built in a fresh Python process
 (so that one build's memory cannot hide in another's free lists), the structures interleaved,
-``--repeats`` rounds; the table reports the fastest build and the smallest resident-set growth
+``--repeats`` rounds (5: on a loaded 2-core machine the best of 3 still varied by 1.5x); the
+table reports the fastest build and the smallest resident-set growth
 of the rounds, both per triangle. What each structure is:
 
 - ``cams``: ``cams._geom.Mesh(V, F)``: weld, normals, edge adjacency, BVH. Enough for the
@@ -173,7 +174,7 @@ def _installed(name: str) -> bool:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="100000,1000000", help="torus triangle counts")
-    parser.add_argument("--repeats", type=int, default=3, help="rounds (best of them is kept)")
+    parser.add_argument("--repeats", type=int, default=5, help="rounds (best of them is kept)")
     parser.add_argument("--structures", default=",".join(STRUCTURES))
     parser.add_argument("--baseline", default=None, help="folder with an older cams package")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)

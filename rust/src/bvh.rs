@@ -3,8 +3,8 @@
 //!
 //! A binary tree with leaves of at most [`LEAF_SIZE`] triangles. Small meshes are split by
 //! the binned surface-area heuristic (SAH) all the way; big ones take their top levels from the
-//! triangles' Morton order and SAH-build the treelets below ([`TREELET`]), in parallel on the
-//! engine's pool, so the build is `O(n log n)` with a small constant.
+//! triangles' Morton order and SAH-build the treelets below ([`TREELET`]), so the build is
+//! `O(n log n)` with a small constant; the per-face work around it runs on the engine's pool.
 //!
 //! Nodes are 32 bytes: a box in `f32`, rounded outwards so that it still holds its triangles
 //! exactly, and two indices. They are stored depth-first, so a node's first child is the next
@@ -13,7 +13,7 @@
 
 use crate::error::GeomError;
 use crate::math::{Point3, Real};
-use crate::parallel::{install, join, map_indices};
+use crate::parallel::map_indices;
 
 /// Most triangles per leaf: small leaves let the winding number's far field start close to the
 /// surface, and four is still cheap for the closest-point search.
@@ -193,27 +193,32 @@ impl Bvh {
                 [0, 1, 2].map(|k| round_up(v[k])),
             )
         })?;
-        let mut prims = map_indices(faces.len(), |face| {
-            let [a, b, c] = faces[face].map(|i| &rounded[i as usize]);
+        let prim = |face: u32| {
+            let [a, b, c] = faces[face as usize].map(|i| &rounded[i as usize]);
             Prim {
                 lo: [0, 1, 2].map(|k| min(min(a.0[k], b.0[k]), c.0[k])),
-                face: face as u32,
+                face,
                 hi: [0, 1, 2].map(|k| max(max(a.1[k], b.1[k]), c.1[k])),
             }
-        })?;
-        drop(rounded);
-        let mut nodes = Vec::with_capacity(2 * prims.len() / LEAF_SIZE + 1);
-        if prims.len() <= TREELET {
+        };
+        // Leaves hold 3.3 triangles on average, so about 0.6 nodes a triangle.
+        let mut nodes = Vec::with_capacity(2 * faces.len() / 3 + 1);
+        let prims = if faces.len() <= TREELET {
+            let mut prims = map_indices(faces.len(), |face| prim(face as u32))?;
             let _ = build_treelet(&mut nodes, &mut prims, 0, 0);
+            prims
         } else {
-            let codes = morton_order(&mut prims)?;
-            let _ = install(prims.len(), || {
-                build_top(&mut nodes, &mut prims, &codes, MORTON_BITS, 0, 0)
-            });
-        }
+            // Made straight in Morton order: one array of prims, not a second sorted copy.
+            let order = morton_order(faces.len(), &prim)?;
+            let mut prims = map_indices(order.len(), |i| prim(order[i] as u32))?;
+            let codes: Vec<u32> = order.into_iter().map(|k| (k >> 32) as u32).collect();
+            let _ = build_top(&mut nodes, &mut prims, &codes, MORTON_BITS, 0, 0);
+            prims
+        };
+        drop(rounded);
         nodes.shrink_to_fit();
         let faces_in_order: Vec<u32> = prims.iter().map(|p| p.face).collect();
-        drop(prims);
+        drop(prims); // freed before the corners are copied
         let triangles = map_indices(faces_in_order.len(), |slot| {
             faces[faces_in_order[slot] as usize].map(|i| vertices[i as usize])
         })?;
@@ -334,12 +339,20 @@ const TREELET: usize = 4096;
 /// Bits of a Morton code: 10 per axis.
 const MORTON_BITS: u32 = 30;
 
-/// Top-level subtrees over more triangles than this build their two halves in parallel.
-const PARALLEL_SUBTREE: usize = 1 << 15;
+// The tree itself is built on the calling thread (the per-face work around it runs on the
+// pool). Building subtrees in parallel was measured: 1.3x faster on two free cores, but every
+// second half built apart and appended left 30-60 MB freed behind in the allocator's
+// per-thread arenas at a million triangles (RSS 207 bytes per triangle instead of 169).
 
-/// Sorts `prims` by the Morton code of their box centre; returns the sorted codes.
-fn morton_order(prims: &mut Vec<Prim>) -> Result<Vec<u32>, GeomError> {
-    let centres = Bounds::of_centres(prims);
+/// The `n` faces' `(Morton code of the box centre << 32) | face`, sorted by code (ties by face);
+/// `prim(face)` gives a face's box.
+fn morton_order(n: usize, prim: &(impl Fn(u32) -> Prim + Sync)) -> Result<Vec<u64>, GeomError> {
+    let mut centres = Bounds::EMPTY;
+    for face in 0..n as u32 {
+        let p = prim(face);
+        let c = [0, 1, 2].map(|k| p.centre(k));
+        centres.grow(&c, &c);
+    }
     let scale = [0, 1, 2].map(|k| {
         let extent = centres.hi[k] - centres.lo[k];
         if extent > 0.0 {
@@ -348,8 +361,8 @@ fn morton_order(prims: &mut Vec<Prim>) -> Result<Vec<u32>, GeomError> {
             0.0
         }
     });
-    let mut keyed = map_indices(prims.len(), |i| {
-        let p = &prims[i];
+    let mut keyed = map_indices(n, |face| {
+        let p = prim(face as u32);
         let cell = [0, 1, 2].map(|k| {
             // In [0, 1023] up to rounding; the cast saturates.
             #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
@@ -357,12 +370,10 @@ fn morton_order(prims: &mut Vec<Prim>) -> Result<Vec<u32>, GeomError> {
             u64::from(q.min(1023))
         });
         let code = spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2;
-        (code << 32) | i as u64
+        (code << 32) | face as u64
     })?;
     radix_sort_codes(&mut keyed);
-    let sorted = map_indices(keyed.len(), |i| prims[keyed[i] as u32 as usize])?;
-    *prims = sorted;
-    Ok(keyed.into_iter().map(|k| (k >> 32) as u32).collect())
+    Ok(keyed)
 }
 
 /// Sorts `(code << 32) | index` keys by code, ties in index order: three stable counting
@@ -432,42 +443,18 @@ fn build_top(
         hi: [0.0; 3],
         count: 0,
     });
-    let n = prims.len();
     let (low_prims, high_prims) = prims.split_at_mut(mid);
     let (low_codes, high_codes) = codes.split_at(mid);
-    let mut low = move |nodes: &mut Vec<Node>| {
-        build_top(nodes, low_prims, low_codes, bit, first_slot, depth + 1)
-    };
-    let mut high = move |nodes: &mut Vec<Node>| {
-        build_top(
-            nodes,
-            high_prims,
-            high_codes,
-            bit,
-            first_slot + mid,
-            depth + 1,
-        )
-    };
-    let (mut boxes, high_boxes, second) = if n > PARALLEL_SUBTREE {
-        // The second half builds into a vector of its own, numbered from 0, appended after.
-        let mut second_half = Vec::with_capacity(2 * (n - mid) / LEAF_SIZE + 1);
-        let (low_boxes, high_boxes) = join(|| low(nodes), || high(&mut second_half));
-        let offset = nodes.len() as u32;
-        nodes.extend(second_half.iter().map(|n| Node {
-            // An inner node's index is a node id: shift it; a leaf's is a slot: keep it.
-            index: if n.count == 0 {
-                n.index + offset
-            } else {
-                n.index
-            },
-            ..*n
-        }));
-        (low_boxes, high_boxes, offset)
-    } else {
-        let low_boxes = low(nodes);
-        let second = nodes.len() as u32;
-        (low_boxes, high(nodes), second)
-    };
+    let mut boxes = build_top(nodes, low_prims, low_codes, bit, first_slot, depth + 1);
+    let second = nodes.len() as u32;
+    let high_boxes = build_top(
+        nodes,
+        high_prims,
+        high_codes,
+        bit,
+        first_slot + mid,
+        depth + 1,
+    );
     boxes.grow(&high_boxes.lo, &high_boxes.hi);
     nodes[id] = Node {
         lo: boxes.lo,
