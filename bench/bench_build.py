@@ -2,9 +2,9 @@
 
 For each torus size (``bench/meshes.py``), each structure is built in a fresh Python process
 (so that one build's memory cannot hide in another's free lists), the structures interleaved,
-``--repeats`` rounds (5: on a loaded 2-core machine the best of 3 still varied by 1.5x); the
-table reports the fastest build and the smallest resident-set growth
-of the rounds, both per triangle. What each structure is:
+``--repeats`` rounds (5: on a loaded 2-core machine the best of 3 still varied by 1.5x). The
+table reports the fastest build and the smallest resident-set growth of the rounds, both per
+triangle. What each structure is:
 
 - ``cams``: ``cams._geom.Mesh(V, F)``: weld, normals, edge adjacency, BVH. Enough for the
   pseudo-normal sign, the closest point and contact queries.
