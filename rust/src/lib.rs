@@ -8,10 +8,10 @@
 //! - [`metrics`] runs the per-frame penetration, contact and torque kernels over a hand
 //!   vertex sequence against a moving part.
 //!
-//! Everything but parry's bounding-box type is this crate's: the BVH (binned SAH, `f32` boxes,
-//! the triangles in leaf order), the point-triangle kernels, pseudo-normals, the lazily built
-//! winding-number expansion on the BVH's nodes, and the metrics. With the `python` feature the crate is
-//! also the extension module `cams._geom`.
+//! Everything but parry's bounding-box type is this crate's: the BVH (Morton top levels over SAH
+//! treelets, `f32` boxes, the triangles in leaf order), the point-triangle kernels,
+//! pseudo-normals, the lazily built winding-number expansion on the BVH's nodes, and the
+//! metrics. With the `python` feature the crate is also the extension module `cams._geom`.
 #![warn(missing_docs)]
 #![deny(unused_results)]
 
