@@ -51,6 +51,27 @@ def icosphere(radius: float = 0.1, subdivisions: int = 4):
     return np.asarray(m.vertices), np.asarray(m.faces, dtype=np.int64)
 
 
+def capsule_before_and_after_a_rigid_motion(seed: int):
+    """A random capsule and 500 points, queried as they are and after one random rigid motion.
+
+    Returns (before, after, rotation): the two SignedDistance results and the motion's (3, 3)
+    rotation, for tests of what a rigid motion must not change.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from cams.geometry import Mesh
+
+    rng = np.random.default_rng(seed)
+    tm = trimesh.creation.capsule(height=rng.uniform(0.05, 0.3), radius=rng.uniform(0.01, 0.1))
+    points = rng.uniform(-0.4, 0.4, size=(500, 3))
+    rotation = Rotation.random(random_state=seed).as_matrix()
+    translation = rng.uniform(-1, 1, size=3)
+    before = Mesh(tm.vertices, tm.faces).signed_distance(points)
+    moved = Mesh(tm.vertices @ rotation.T + translation, tm.faces)
+    after = moved.signed_distance(points @ rotation.T + translation)
+    return before, after, rotation
+
+
 #: name -> (loader, watertight?)
 MESHES = {
     "torus": (torus, True),

@@ -2,9 +2,9 @@
 
 import numpy as np
 import trimesh
+from conftest import capsule_before_and_after_a_rigid_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
 
 from cams.geometry import Mesh
 
@@ -14,14 +14,7 @@ seeds = st.integers(min_value=0, max_value=2**32 - 1)
 @settings(max_examples=25, deadline=None)
 @given(seed=seeds)
 def test_distances_are_invariant_under_a_rigid_motion(seed):
-    rng = np.random.default_rng(seed)
-    tm = trimesh.creation.capsule(height=rng.uniform(0.05, 0.3), radius=rng.uniform(0.01, 0.1))
-    points = rng.uniform(-0.4, 0.4, size=(500, 3))
-    rotation = Rotation.random(random_state=seed).as_matrix()
-    translation = rng.uniform(-1, 1, size=3)
-    before = Mesh(tm.vertices, tm.faces).signed_distance(points)
-    moved = Mesh(tm.vertices @ rotation.T + translation, tm.faces)
-    after = moved.signed_distance(points @ rotation.T + translation)
+    before, after, rotation = capsule_before_and_after_a_rigid_motion(seed)
     np.testing.assert_allclose(after.distance, before.distance, atol=1e-12, rtol=1e-9)
     np.testing.assert_allclose(after.normal, before.normal @ rotation.T, atol=1e-9)
 

@@ -3,6 +3,7 @@
 //! Results are struct-of-arrays, row `i` answering query `i`, so the bindings hand them to
 //! numpy without reshuffling.
 
+use crate::bvh::morton_code;
 use crate::error::{check_finite_rows, try_collect, try_filled, try_with_capacity, GeomError};
 use crate::math::{point, vector, Real, Vector3};
 use crate::mesh::Mesh;
@@ -66,7 +67,7 @@ pub fn spatial_order(points: &[[Real; 3]]) -> Result<Vec<u32>, GeomError> {
             // In [0, 1023] since lo <= p <= lo + extent; the cast saturates regardless.
             #[allow(clippy::cast_sign_loss)]
             let q = [0, 1, 2].map(|k| ((p[k] - lo[k]) * scale) as u64);
-            let code = spread_bits(q[0]) | (spread_bits(q[1]) << 1) | (spread_bits(q[2]) << 2);
+            let code = morton_code(q);
             (code << 32) | i as u64
         }),
     )?;
@@ -74,15 +75,6 @@ pub fn spatial_order(points: &[[Real; 3]]) -> Result<Vec<u32>, GeomError> {
     try_collect("the spatial order", keyed.into_iter().map(|k| k as u32))
 }
 
-/// Spreads the low 10 bits of `x` so that two zero bits separate each.
-fn spread_bits(x: u64) -> u64 {
-    let mut x = x & 0x3ff;
-    x = (x | x << 16) & 0x0300_00ff;
-    x = (x | x << 8) & 0x0300_f00f;
-    x = (x | x << 4) & 0x030c_30c3;
-    x = (x | x << 2) & 0x0924_9249;
-    x
-}
 fn check_max_distance(max_distance: Real) -> Result<(), GeomError> {
     if max_distance.is_nan() || max_distance <= 0.0 {
         return Err(GeomError::BadParameter {

@@ -369,7 +369,7 @@ fn morton_order(n: usize, prim: &(impl Fn(u32) -> Prim + Sync)) -> Result<Vec<u6
             let q = ((p.centre(k) - centres.lo[k]) * scale[k]) as u32;
             u64::from(q.min(1023))
         });
-        let code = spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2;
+        let code = morton_code(cell);
         (code << 32) | face as u64
     })?;
     radix_sort_codes(&mut keyed);
@@ -397,6 +397,12 @@ fn radix_sort_codes(keys: &mut Vec<u64>) {
         }
         std::mem::swap(keys, &mut buffer);
     }
+}
+
+/// The 30-bit Morton (Z-order) code of a cell of a 1024^3 grid: its coordinates' bits
+/// interleaved, x lowest. Cells close in space get close codes.
+pub(crate) fn morton_code(cell: [u64; 3]) -> u64 {
+    spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2
 }
 
 /// Spreads the low 10 bits of `x` so that two zero bits separate each.

@@ -4,19 +4,10 @@
 #![allow(clippy::pedantic)] // test code: readable casts and fixtures over pedantry
 mod common;
 
-use _geom::math::{point, Point3};
+use _geom::math::point;
 use _geom::triangle::closest_point;
 use _geom::{Mesh, SignMode};
-use common::{sphere, torus, Rng};
-
-fn brute_force_distance(mesh: &Mesh, p: &Point3) -> f64 {
-    (0..mesh.faces().len() as u32)
-        .map(|f| {
-            let [a, b, c] = mesh.triangle(f);
-            (closest_point(p, &a, &b, &c).0 - p).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
+use common::{brute_force_distance, sphere, torus, Rng};
 
 fn assert_matches_brute_force(mesh: &Mesh, points: &[[f64; 3]]) {
     let batch = mesh

@@ -3,18 +3,8 @@
 mod common;
 
 use _geom::math::{point, Point3};
-use _geom::triangle::closest_point;
-use _geom::{Mesh, SignMode};
-use common::{box_sdf, cuboid, sphere, Rng};
-
-fn brute_force_distance(mesh: &Mesh, p: &Point3) -> f64 {
-    (0..mesh.faces().len() as u32)
-        .map(|f| {
-            let [a, b, c] = mesh.triangle(f);
-            (closest_point(p, &a, &b, &c).0 - p).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
+use _geom::SignMode;
+use common::{box_sdf, brute_force_distance, cuboid, sphere, Rng};
 
 #[test]
 fn bvh_search_matches_brute_force() {

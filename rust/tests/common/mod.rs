@@ -2,6 +2,8 @@
 #![allow(clippy::pedantic)]
 #![allow(dead_code)]
 
+use _geom::math::Point3;
+use _geom::triangle::closest_point;
 use _geom::Mesh;
 
 /// A UV sphere of radius `r` at the origin: `rings` latitude bands, `segments` longitudes.
@@ -163,4 +165,14 @@ pub fn exact_winding(v: &[[f64; 3]], f: &[[i64; 3]], p: [f64; 3]) -> f64 {
         })
         .sum::<f64>()
         / (4.0 * std::f64::consts::PI)
+}
+
+/// The distance from `p` to the mesh, the slow way: every triangle's closest point.
+pub fn brute_force_distance(mesh: &Mesh, p: &Point3) -> f64 {
+    (0..mesh.faces().len() as u32)
+        .map(|f| {
+            let [a, b, c] = mesh.triangle(f);
+            (closest_point(p, &a, &b, &c).0 - p).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
