@@ -128,8 +128,9 @@ def make(
         print_error(error.message)
     if report.errors:
         print_note(
-            f"{len(report.errors)} of {report.planned} sequences failed; fix the cause "
-            "and run again with --resume."
+            f"{len(report.errors)} instance{'s' if len(report.errors) != 1 else ''} failed "
+            f"({report.planned - report.skipped - report.made} of {report.planned} sequences "
+            "not made); fix the cause and run again with --resume."
         )
         raise typer.Exit(_EXIT_BAD_INPUT)
     stderr_console().print(

@@ -32,7 +32,7 @@ import contextlib
 import functools
 import os
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -62,6 +62,7 @@ __all__ = [
     "GeneratorSettings",
     "SequenceSpec",
     "generate_sequence",
+    "generate_sequences",
     "minimum_jerk",
 ]
 
@@ -282,66 +283,67 @@ class _Track:
 
 
 class _Solver:
-    """The fits of one sequence: the hand rig, its shape, the obstacles."""
+    """The fits of a batch of sequences of one instance: the hand rig, each sequence's hand
+    shape, the obstacles (the instance's parts and the table).
 
-    def __init__(
-        self, rig: Any, shape: np.ndarray, obj: ArticulatedObject, thickness: np.ndarray
-    ) -> None:
+    A fit solves every sequence of the batch at once (the fitting's S axis): the terms are
+    sums, so each sequence's gradient is its own, and one Adam step moves them all for little
+    more than the cost of one (torch's per-operation overhead dominates a single small hand).
+    """
+
+    def __init__(self, rig: Any, shapes: list[np.ndarray], obj: ArticulatedObject) -> None:
         import torch
 
         self.torch = torch
         self.rig = rig
-        self.thickness = thickness
-        self.shape = torch.as_tensor(shape, dtype=rig.model.v_template.dtype)
+        dtype = rig.model.v_template.dtype
+        self.shapes = torch.as_tensor(np.stack(shapes), dtype=dtype)
         self.meshes = [*obj.engine_meshes(), _table()]
         self.lower = rig.lower.double().numpy()
         self.upper = rig.upper.double().numpy()
 
     def poses_with_table(self, part_poses: np.ndarray) -> np.ndarray:
-        """(T, P + 1, 4, 4): the parts' poses and the table's (identity)."""
-        table = np.broadcast_to(np.eye(4), (len(part_poses), 1, 4, 4))
-        return np.concatenate([part_poses, table], axis=1)
+        """(..., P + 1, 4, 4): the parts' poses (..., P, 4, 4) and the table's (identity)."""
+        table = np.broadcast_to(np.eye(4), (*part_poses.shape[:-3], 1, 4, 4))
+        return np.concatenate([part_poses, table], axis=-3)
 
-    def variables(self, track: _Track) -> Any:
+    def variables(self, tracks: list[_Track]) -> Any:
+        """The fit's variables of tracks of equal length, one sequence each."""
         from cams.fitting import FitVariables, angles_to_raw
         from cams.rotations import matrix_to_rotation_6d
 
         torch = self.torch
         dtype = self.rig.model.v_template.dtype
-        rotation = torch.as_tensor(track.rotation, dtype=dtype)[None]
-        angles = torch.as_tensor(track.angles, dtype=dtype)[None]
+        rotation = torch.as_tensor(np.stack([t.rotation for t in tracks]), dtype=dtype)
+        angles = torch.as_tensor(np.stack([t.angles for t in tracks]), dtype=dtype)
         return FitVariables(
             rotation=matrix_to_rotation_6d(rotation),
-            wrist=torch.as_tensor(track.wrist, dtype=dtype)[None],
+            wrist=torch.as_tensor(np.stack([t.wrist for t in tracks]), dtype=dtype),
             raw=angles_to_raw(angles, self.rig.lower, self.rig.upper),
         )
 
-    def track(self, variables: Any) -> _Track:
+    def tracks(self, variables: Any) -> list[_Track]:
         from cams.rotations import rotation_6d_to_matrix
 
         torch = self.torch
         with torch.no_grad():
-            rotation = rotation_6d_to_matrix(variables.rotation[0])
+            rotation = rotation_6d_to_matrix(variables.rotation)
             angles = self.rig.lower + (self.rig.upper - self.rig.lower) * torch.sigmoid(
-                variables.raw[0]
+                variables.raw
             )
-        return _Track(
-            rotation.double().numpy(),
-            variables.wrist[0].detach().double().numpy(),
-            angles.double().numpy(),
-        )
+        rotation_np = rotation.double().numpy()
+        wrist = variables.wrist.detach().double().numpy()
+        angles_np = angles.double().numpy()
+        return [_Track(rotation_np[k], wrist[k], angles_np[k]) for k in range(len(wrist))]
 
-    def pads(self, track: _Track) -> np.ndarray:
-        """(T, 5, 3) world pad points of a track."""
-        return self.pad_frames(track)[0]
-
-    def pad_frames(self, track: _Track) -> tuple[np.ndarray, np.ndarray]:
-        """(T, 5, 3) world pad points and (T, 5, 3) their outward (palmar) unit normals."""
+    def pad_frames(self, track: _Track, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 5, 3) world pad points and (T, 5, 3) their outward (palmar) unit normals of
+        sequence ``k``'s hand posed along ``track``."""
         torch = self.torch
         dtype = self.rig.model.v_template.dtype
         with torch.no_grad():
             out = self.rig.pose(
-                self.rig.rest(self.shape),
+                self.rig.rest(self.shapes[k]),
                 torch.as_tensor(track.rotation, dtype=dtype),
                 torch.as_tensor(track.angles, dtype=dtype),
                 torch.as_tensor(track.wrist, dtype=dtype),
@@ -351,25 +353,40 @@ class _Solver:
         points = out.vertices.reshape(len(track.wrist), 5, -1, 3).mean(2)
         return points.double().numpy(), normals.double().numpy()
 
-    def fit(self, track: _Track, targets: Any, weights: Any, steps: int, lr: float = 0.1) -> _Track:
-        """Adam from ``track`` (``lr`` for angles and rotation, a tenth of it in metres for
-        the wrist, decaying to a tenth by the last step)."""
-        from cams.fitting import fit
+    def fit(
+        self,
+        tracks: list[_Track],
+        targets: dict[str, Any],
+        weights: Any,
+        steps: int,
+        lr: float = 0.1,
+    ) -> list[_Track]:
+        """Adam from ``tracks`` (one per sequence, equal lengths; ``lr`` for angles and
+        rotation, a tenth of it in metres for the wrist, decaying to a tenth by the last step).
+
+        ``targets`` holds :class:`~cams.fitting.FitTargets` fields as lists, one (T, ...) array
+        per sequence (``meshes`` and the obstacles' poses are added here).
+        """
+        from cams.fitting import FitTargets, fit
 
         if steps == 0:
-            return track
+            return tracks
+        stacked = {name: np.stack(values) for name, values in targets.items()}
+        if "part_poses" in stacked:
+            stacked["part_poses"] = self.poses_with_table(stacked["part_poses"])
+        frames = len(tracks[0].wrist)
         result = fit(
             self.rig,
-            self.variables(track),
-            targets,
+            self.variables(tracks),
+            FitTargets(meshes=self.meshes, **stacked),
             weights,
             steps=steps,
             lr=lr,
             wrist_lr=0.1 * lr,
             final_lr=0.1,
-            shape=self.shape,
+            shape=self.shapes[:, None].expand(-1, frames, -1),
         )
-        return self.track(result.variables)
+        return self.tracks(result.variables)
 
 
 @functools.cache
@@ -425,30 +442,29 @@ def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndar
     return rotation, b - rotation @ a
 
 
-def _solve_keyframe(
-    solver: _Solver,
-    mode: GraspMode,
-    targets: ContactTargets,
-    part_poses: np.ndarray,
-    anchor_pose: np.ndarray,
-    steps: int,
-) -> _Track:
-    from cams.fitting import FitTargets, FitWeights
+def _keyframe_start(
+    solver: _Solver, item: _Sequence, k: int
+) -> tuple[_Track, dict[str, np.ndarray]]:
+    """Sequence ``k``'s keyframe start and targets (one frame each).
+
+    The preset hand is placed rigidly (Kabsch) so that its touching pads sit 1.5 cm along
+    their targets' normals (a finger touching with its back: 1.5 cm nearer) and face them: each
+    pad and a point 2 cm along its normal matched to its target and a point 2 cm along the
+    target's normal, reversed; the palm's facing and the fingers' direction from the mode keep
+    the rotation determined with a single contact.
+    """
     from cams.hand.model import FINGERS
 
+    mode, part_poses = item.mode, item.poses[item.grasp]
+    anchor_pose = part_poses[item.anchor]
     rotation = _palm_rotation(
         anchor_pose[:3, :3] @ mode.palm_normal, anchor_pose[:3, :3] @ mode.palm_fingers
     )
     preset = _curl_angles(mode.curl)
     start = _Track(rotation[None], np.zeros((1, 3)), preset[None])
-    pads, normals, weights = _pad_targets(targets, part_poses[None], solver.thickness)
+    pads, normals, weights = _pad_targets(item.targets, part_poses[None], item.thickness)
     touching = weights[0] > 0
-    # Place the preset hand rigidly (Kabsch) so that its touching pads sit 1.5 cm along their
-    # targets' normals (a finger touching with its back: 1.5 cm nearer) and face them: each
-    # pad and a point 2 cm along its normal matched to its target and a point 2 cm along the
-    # target's normal, reversed; the palm's facing and the fingers' direction from the mode
-    # keep the rotation determined with a single contact.
-    now, now_normals = solver.pad_frames(start)
+    now, now_normals = solver.pad_frames(start, k)
     lift = 0.015 * normals[0, touching]
     source = [now[0, touching], now[0, touching] + 0.02 * now_normals[0, touching]]
     goal = [pads[0, touching] + lift, pads[0, touching] + lift - 0.02 * normals[0, touching]]
@@ -462,19 +478,40 @@ def _solve_keyframe(
     for j, finger in enumerate(_MANO_FINGER):
         if touching[FINGERS.index(finger)]:
             prior_weights[3 * j : 3 * j + 3] = 0.05
-    common: dict[str, Any] = {
-        "pads": pads[None],
-        "pad_weights": weights[None],
-        "pad_normals": normals[None],
-        "prior_angles": preset,
-        "prior_weights": prior_weights,
-        "meshes": solver.meshes,
-        "part_poses": solver.poses_with_table(part_poses[None])[None],
+    targets = {
+        "pads": pads,
+        "pad_weights": weights,
+        "pad_normals": normals,
+        "prior_angles": preset[None],
+        "prior_weights": prior_weights[None],
+        "part_poses": part_poses[None],
     }
+    return start, targets
+
+
+def _solve_keyframes(solver: _Solver, batch: list[_Sequence], steps: int) -> list[_Track]:
+    """The grasp of every sequence: pads onto the contacts from the placed preset hand, half
+    the steps free, then with the parts and table pushing the skin out."""
+    from cams.fitting import FitWeights
+
+    starts, targets = _gather(_keyframe_start(solver, item, k) for k, item in enumerate(batch))
     free = FitWeights(pad=1e5, pad_normal=5.0, pose_prior=0.2)
-    reached = solver.fit(start, FitTargets(**common), free, steps // 2)
+    reached = solver.fit(starts, targets, free, steps // 2)
     held = replace(free, penetration=3e4)
-    return solver.fit(reached, FitTargets(**common), held, steps - steps // 2)
+    return solver.fit(reached, targets, held, steps - steps // 2)
+
+
+def _gather(
+    pairs: Iterator[tuple[_Track, dict[str, np.ndarray]]],
+) -> tuple[list[_Track], dict[str, list[np.ndarray]]]:
+    """Per-sequence (track, targets) pairs as a list of tracks and targets as lists."""
+    tracks: list[_Track] = []
+    targets: dict[str, list[np.ndarray]] = {}
+    for track, found in pairs:
+        tracks.append(track)
+        for name, value in found.items():
+            targets.setdefault(name, []).append(value)
+    return tracks, targets
 
 
 def _random_rotation(rng: np.random.Generator, low: float, high: float) -> np.ndarray:
@@ -544,12 +581,24 @@ def _limits() -> tuple[np.ndarray, np.ndarray]:
     return limits[..., 0], limits[..., 1]
 
 
-def _refine_frames(first: int, last: int, stride: int, from_end: bool = False) -> np.ndarray:
-    """Every ``stride``-th frame from ``first`` to ``last``, both ends included; evenly spaced
-    from ``first`` on (the odd gap at the end), or from ``last`` back (``from_end``)."""
-    if from_end:
-        return np.array(sorted({first, *range(last, first - 1, -stride)}))
-    return np.array(sorted({*range(first, last + 1, stride), last}))
+def _refine_ids(first: int, last: int, count: int) -> np.ndarray:
+    """``count`` frames spread evenly from ``first`` to ``last``, both ends included (fewer
+    when the span holds fewer)."""
+    count = max(2, min(count, last - first + 1))
+    return np.unique(np.round(np.linspace(first, last, count)).astype(int))
+
+
+def _refine_counts(category: str, stride: int) -> tuple[int, int]:
+    """How many frames the approach's second half and the manipulation refine.
+
+    Counted from the category's goal frames before the timing jitter (about every
+    ``stride``-th frame), so every sequence of a category refines the same number and a batch
+    of them is solved in one fit.
+    """
+    frames = [stage["frames"] for stage in example_goal_document(category)["stages"]]
+    approach = round(frames[0] / 2 / stride) + 1
+    manipulation = round(sum(frames[1:]) / stride) + 1
+    return approach, manipulation
 
 
 def _spread_corrections(plan: _Track, refined: _Track, ids: np.ndarray, settle: bool) -> _Track:
@@ -589,32 +638,36 @@ def _spread_corrections(plan: _Track, refined: _Track, ids: np.ndarray, settle: 
     return out
 
 
-def _refine_approach(
-    solver: _Solver, plan: _Track, part_poses: np.ndarray, steps: int, stride: int
-) -> _Track:
-    from cams.fitting import FitTargets, FitWeights
+def _refine_approaches(
+    solver: _Solver, plans: list[_Track], batch: list[_Sequence], steps: int, count: int
+) -> list[_Track]:
+    """The approaches' second halves refined at ``count`` frames each: penetration pushed
+    out, close to the plan, smooth, the first refined frame and the keyframe held."""
+    from cams.fitting import FitWeights
 
-    frames = len(plan.wrist)
-    first = frames // 2
-    ids = _refine_frames(first, frames - 1, stride, from_end=True)
-    if steps == 0 or len(ids) < 2:
-        return plan
-    fixed = np.zeros((1, len(ids)), dtype=bool)
-    fixed[0, [0, -1]] = True  # continuity with the plan before, and the keyframe
-    sub = plan.frames(ids)
-    targets = FitTargets(
-        meshes=solver.meshes,
-        part_poses=solver.poses_with_table(part_poses[ids])[None],
-        prior_angles=sub.angles[None],
-        wrist_reference=sub.wrist[None],
-        fixed_frames=fixed,
-    )
+    spans = [(len(plan.wrist) // 2, len(plan.wrist) - 1) for plan in plans]
+    count = min([count] + [last - first + 1 for first, last in spans])
+    if steps == 0 or count < 2:
+        return plans
+    ids = [_refine_ids(first, last, count) for first, last in spans]
+    subs = [plan.frames(i) for plan, i in zip(plans, ids, strict=True)]
+    fixed = np.zeros(count, dtype=bool)
+    fixed[[0, -1]] = True  # continuity with the plan before, and the keyframe
+    targets = {
+        "part_poses": [item.poses[i] for item, i in zip(batch, ids, strict=True)],
+        "prior_angles": [sub.angles for sub in subs],
+        "wrist_reference": [sub.wrist for sub in subs],
+        "fixed_frames": [fixed] * len(batch),
+    }
     weights = FitWeights(
         penetration=3e4, pose_prior=1.0, wrist_anchor=200.0, joint_velocity=50.0,
         joint_acceleration=2000.0,
     )  # fmt: skip
-    refined = solver.fit(sub, targets, weights, steps, lr=_REFINE_LR)
-    return _spread_corrections(plan, refined, ids, settle=True)
+    refined = solver.fit(subs, targets, weights, steps, lr=_REFINE_LR)
+    return [
+        _spread_corrections(plan, found, i, settle=True)
+        for plan, found, i in zip(plans, refined, ids, strict=True)
+    ]
 
 
 def _carry(key: _Track, motion: np.ndarray) -> _Track:
@@ -658,11 +711,14 @@ class _Grip:
         return points, normals, weights
 
 
-def _grip(solver: _Solver, key: _Track, targets: ContactTargets, part_poses: np.ndarray) -> _Grip:
-    """The keyframe's grip: its touching pads, each held in its part's frame (poses (P, 4, 4))."""
+def _grip(
+    solver: _Solver, key: _Track, k: int, targets: ContactTargets, part_poses: np.ndarray
+) -> _Grip:
+    """Sequence ``k``'s keyframe grip: its touching pads, each held in its part's frame (poses
+    (P, 4, 4))."""
     from cams.hand.model import FINGERS
 
-    pads, normals = solver.pad_frames(key)
+    pads, normals = solver.pad_frames(key, k)
     fingers = np.array([FINGERS.index(f) for f in targets.fingers])
     poses = part_poses[targets.parts]
     rotations, shifts = poses[:, :3, :3], poses[:, :3, 3]
@@ -671,103 +727,138 @@ def _grip(solver: _Solver, key: _Track, targets: ContactTargets, part_poses: np.
     return _Grip(fingers, targets.parts, local, local_normals)
 
 
-def _follow(
-    solver: _Solver,
-    carried: _Track,
-    key: _Track,
-    pads: np.ndarray,
-    normals: np.ndarray,
-    weights: np.ndarray,
-    part_poses: np.ndarray,
-    steps: int,
-) -> _Track:
-    """Track the grip frame by frame: each frame starts from the one before (moved with the
+@dataclass(frozen=True)
+class _Hold:
+    """What a sequence's manipulation is refined toward, at its refined frames.
+
+    Attributes:
+        ids: (K,) the refined frames, counted from the grasp.
+        carried: the keyframe hand carried by the anchor part, at those frames.
+        key: the keyframe.
+        pads, normals, weights: the grip's pad targets (K, 5, 3), the normals the pads face
+            against (K, 5, 3) and their weights (K, 5).
+        part_poses: (K, P, 4, 4) the parts' poses.
+    """
+
+    ids: np.ndarray
+    carried: _Track
+    key: _Track
+    pads: np.ndarray
+    normals: np.ndarray
+    weights: np.ndarray
+    part_poses: np.ndarray
+
+    def targets(self, frames: slice) -> dict[str, np.ndarray]:
+        """The pad, obstacle and prior targets of the refined frames ``frames``."""
+        count = len(self.ids[frames])
+        return {
+            "pads": self.pads[frames],
+            "pad_weights": self.weights[frames],
+            "pad_normals": self.normals[frames],
+            "part_poses": self.part_poses[frames],
+            "prior_angles": np.broadcast_to(self.key.angles[0], (count, 15, 3)),
+        }
+
+
+def _follow(solver: _Solver, holds: list[_Hold], steps: int) -> list[_Track]:
+    """Track every grip frame by frame: each frame starts from the one before (moved with the
     anchor part) and takes ``steps`` Adam steps toward its pad targets, out of the parts.
 
     The parts move a few millimetres from one refined frame to the next, so a few small steps
     follow them where one fit of the whole stage from the carried hand would have to move a
     finger centimetres (the other part of a two-part grasp moves relative to the anchor).
     """
-    from cams.fitting import FitTargets, FitWeights
+    from cams.fitting import FitWeights
 
-    out = _Track(carried.rotation.copy(), carried.wrist.copy(), carried.angles.copy())
+    outs = [
+        _Track(h.carried.rotation.copy(), h.carried.wrist.copy(), h.carried.angles.copy())
+        for h in holds
+    ]
     if steps == 0:
-        return out
-    weights_1 = FitWeights(
+        return outs
+    weights = FitWeights(
         pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=10.0
     )
-    for n in range(1, len(out.wrist)):
-        # Keep the previous frame's correction of the carried wrist and orientation.
-        shift = out.wrist[n - 1] - carried.wrist[n - 1]
-        turn = out.rotation[n - 1] @ carried.rotation[n - 1].T
-        start = _Track(
-            (turn @ carried.rotation[n])[None],
-            (carried.wrist[n] + shift)[None],
-            out.angles[n - 1][None],
-        )
-        targets = FitTargets(
-            pads=pads[None, n : n + 1],
-            pad_weights=weights[None, n : n + 1],
-            pad_normals=normals[None, n : n + 1],
-            meshes=solver.meshes,
-            part_poses=solver.poses_with_table(part_poses[n : n + 1])[None],
-            prior_angles=key.angles[0],
-            wrist_reference=carried.wrist[None, n : n + 1],
-        )
-        found = solver.fit(start, targets, weights_1, steps, lr=_REFINE_LR)
-        out.rotation[n], out.wrist[n], out.angles[n] = (
-            found.rotation[0],
-            found.wrist[0],
-            found.angles[0],
-        )
-    return out
+    for n in range(1, len(holds[0].ids)):
+        starts = []
+        for hold, out in zip(holds, outs, strict=True):
+            # Keep the previous frame's correction of the carried wrist and orientation.
+            carried = hold.carried
+            shift = out.wrist[n - 1] - carried.wrist[n - 1]
+            turn = out.rotation[n - 1] @ carried.rotation[n - 1].T
+            starts.append(
+                _Track(
+                    (turn @ carried.rotation[n])[None],
+                    (carried.wrist[n] + shift)[None],
+                    out.angles[n - 1][None],
+                )
+            )
+        targets: dict[str, list[np.ndarray]] = {}
+        for hold in holds:
+            found = hold.targets(slice(n, n + 1))
+            found["wrist_reference"] = hold.carried.wrist[n : n + 1]
+            for name, value in found.items():
+                targets.setdefault(name, []).append(value)
+        for out, found_track in zip(
+            outs, solver.fit(starts, targets, weights, steps, lr=_REFINE_LR), strict=True
+        ):
+            out.rotation[n], out.wrist[n], out.angles[n] = (
+                found_track.rotation[0],
+                found_track.wrist[0],
+                found_track.angles[0],
+            )
+    return outs
 
 
-def _refine_manipulation(
+def _refine_manipulations(
     solver: _Solver,
-    carried: _Track,
-    key: _Track,
-    grip: _Grip,
-    part_poses: np.ndarray,
-    steps: int,
-    stride: int,
-    tracking: int,
-) -> _Track:
-    from cams.fitting import FitTargets, FitWeights
+    carried: list[_Track],
+    keys: list[_Track],
+    grips: list[_Grip],
+    batch: list[_Sequence],
+    settings: GeneratorSettings,
+    count: int,
+) -> list[_Track]:
+    """The manipulations refined at ``count`` frames each: first tracked frame by frame, then
+    fitted together with the smoothness terms; the corrections spread to every frame."""
+    from cams.fitting import FitWeights
 
-    frames = len(carried.wrist)
-    ids = _refine_frames(0, frames - 1, stride)
-    if steps == 0 or len(ids) < 2:
+    spans = [len(c.wrist) - 1 for c in carried]
+    count = min([count] + [span + 1 for span in spans])
+    if settings.manipulation_steps == 0 or count < 2:
         return carried
-    fixed = np.zeros((1, len(ids)), dtype=bool)
-    fixed[0, 0] = True  # the keyframe
-    pads, normals, weights = grip.targets(part_poses[ids])
-    sub = _follow(
-        solver, carried.frames(ids), key, pads, normals, weights, part_poses[ids], tracking
-    )
-    fit_targets = FitTargets(
-        pads=pads[None],
-        pad_weights=weights[None],
-        pad_normals=normals[None],
-        meshes=solver.meshes,
-        part_poses=solver.poses_with_table(part_poses[ids])[None],
-        prior_angles=np.broadcast_to(key.angles[0], (1, len(ids), 15, 3)),
-        wrist_reference=sub.wrist[None],
-        fixed_frames=fixed,
-    )
-    fit_weights = FitWeights(
+    holds = []
+    for track, key, grip, item, span in zip(carried, keys, grips, batch, spans, strict=True):
+        ids = _refine_ids(0, span, count)
+        poses = item.poses[item.grasp + ids]
+        pads, normals, weights = grip.targets(poses)
+        holds.append(_Hold(ids, track.frames(ids), key, pads, normals, weights, poses))
+    subs = _follow(solver, holds, settings.tracking_steps)
+    fixed = np.zeros(count, dtype=bool)
+    fixed[0] = True  # the keyframe
+    targets: dict[str, list[np.ndarray]] = {}
+    for hold, sub in zip(holds, subs, strict=True):
+        found = hold.targets(slice(None))
+        found["wrist_reference"] = sub.wrist
+        found["fixed_frames"] = fixed
+        for name, value in found.items():
+            targets.setdefault(name, []).append(value)
+    weights = FitWeights(
         pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=100.0,
         joint_velocity=20.0, joint_acceleration=50.0,
     )  # fmt: skip
-    refined = solver.fit(sub, fit_targets, fit_weights, steps, lr=_REFINE_LR)
-    return _spread_corrections(carried, refined, ids, settle=False)
+    refined = solver.fit(subs, targets, weights, settings.manipulation_steps, lr=_REFINE_LR)
+    return [
+        _spread_corrections(track, found, hold.ids, settle=False)
+        for track, found, hold in zip(carried, refined, holds, strict=True)
+    ]
 
 
 def _assemble_pose(solver: _Solver, track: _Track) -> np.ndarray:
     """(T, 48) MANO axis-angle of a track."""
     from cams.fitting import variables_to_pose
 
-    pose, _ = variables_to_pose(solver.rig, solver.variables(track))
+    pose, _ = variables_to_pose(solver.rig, solver.variables([track]))
     return pose[0].detach().double().numpy()
 
 
@@ -777,87 +868,174 @@ def generate_sequence(
     modes_folder: str | os.PathLike[str] | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
 ) -> GeneratedSequence:
-    """Generate one demonstration (see the module docstring).
+    """Generate one demonstration (see the module docstring); :func:`generate_sequences` of
+    the one spec."""
+    return generate_sequences([spec], settings, modes_folder, mano_dir)[0]
+
+
+def generate_sequences(
+    specs: Sequence[SequenceSpec],
+    settings: GeneratorSettings | None = None,
+    modes_folder: str | os.PathLike[str] | None = None,
+    mano_dir: str | os.PathLike[str] | None = None,
+) -> list[GeneratedSequence]:
+    """Generate demonstrations of one instance together (see the module docstring).
+
+    Every fit solves the specs side by side; each sequence's loss terms are its own, so what a
+    sequence becomes is a function of its spec alone (to floating-point rounding: the same
+    batch always gives the same bytes, and the dataset always batches an instance's
+    sequences the same way).
 
     Args:
-        spec: what to generate.
+        specs: what to generate: one or more specs of the same category, instance and hand.
         settings: the generator's settings (the defaults if None).
         modes_folder: a folder of grasp-mode files (``CATEGORY.json``); the built-in modes if
             None.
-        mano_dir: where MANO is, for ``spec.hand == "mano"``.
+        mano_dir: where MANO is, for ``hand == "mano"``.
+
+    Returns:
+        the sequences, in the order of ``specs``.
 
     Raises:
-        InvalidInputError: an unknown category, hand kind or mode name.
+        InvalidInputError: no specs, specs of different instances, an unknown category, hand
+            kind or mode name.
     """
     settings = settings or GeneratorSettings()
-    if spec.category not in CATEGORIES:
+    if not specs:
+        raise InvalidInputError("generate_sequences needs at least one spec")
+    first = specs[0]
+    for spec in specs:
+        if (spec.category, spec.instance, spec.hand) != (
+            first.category,
+            first.instance,
+            first.hand,
+        ):
+            raise InvalidInputError(
+                "specs generated together must share category, instance and hand; got "
+                f"{first.name} and {spec.name}"
+            )
+    if first.category not in CATEGORIES:
         raise InvalidInputError(
-            f"unknown category {spec.category!r}; CAMS knows {sorted(CATEGORIES)}"
+            f"unknown category {first.category!r}; CAMS knows {sorted(CATEGORIES)}"
         )
-    if spec.hand not in HAND_KINDS:
-        raise InvalidInputError(f"hand must be one of {list(HAND_KINDS)}, got {spec.hand!r}")
+    if first.hand not in HAND_KINDS:
+        raise InvalidInputError(f"hand must be one of {list(HAND_KINDS)}, got {first.hand!r}")
     folder = None if modes_folder is None else os.fspath(modes_folder)
-    mode = _mode(spec.category, spec.mode, folder)
+    modes = [_mode(spec.category, spec.mode, folder) for spec in specs]
     with _one_torch_thread():
-        return _generate(spec, settings, mode, None if mano_dir is None else os.fspath(mano_dir))
+        return _generate(
+            list(specs), settings, modes, None if mano_dir is None else os.fspath(mano_dir)
+        )
 
 
-def _generate(
-    spec: SequenceSpec, settings: GeneratorSettings, mode: GraspMode, mano_dir: str | None
-) -> GeneratedSequence:
+@dataclass(frozen=True)
+class _Sequence:
+    """One sequence of a batch: its spec, its draws and the object's motion.
+
+    Attributes:
+        spec: the spec.
+        mode: its grasp mode.
+        rng: its generator (the approach's draws are still to come).
+        trajectory: the object's motion (stage timing jittered).
+        shape: the hand's shape coefficients.
+        targets: the mode's contacts matched onto the instance.
+        thickness: (5,) each finger's thickness at its pad, for this hand's size (metres).
+        grasp: the grasp frame (the end of the approach).
+        anchor: the part the hand rides with.
+    """
+
+    spec: SequenceSpec
+    mode: GraspMode
+    rng: np.random.Generator
+    trajectory: ObjectTrajectory
+    shape: np.ndarray
+    targets: ContactTargets
+    thickness: np.ndarray
+    grasp: int
+    anchor: int
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(T, P, 4, 4) the parts' poses per frame."""
+        return self.trajectory.part_poses
+
+
+def _draw(
+    spec: SequenceSpec,
+    mode: GraspMode,
+    obj: ArticulatedObject,
+    rig: Any,
+    settings: GeneratorSettings,
+    mano_dir: str | None,
+) -> _Sequence:
+    """A sequence's draws, in a fixed order from its own generator: timing, hand, contacts."""
     rng = _rng(spec)
-    obj = generate(spec.category, spec.instance)
     goals = _goals_with_timing(obj, rng, settings.timing_jitter)
-    trajectory: ObjectTrajectory = object_trajectory(obj, goals)
-    rig = _rig(spec.hand, mano_dir)
+    trajectory = object_trajectory(obj, goals)
     shape = _hand_shape(spec.hand, rig, rng, settings.hand_scale_jitter)
     targets = instantiate(mode, obj, rng)
     # The shape scales the built-in hand (1 unit: 10 %); MANO's fingers keep their thickness.
     scale = 1.0 + 0.1 * float(shape[0]) if spec.hand == "builtin" else 1.0
-    solver = _Solver(rig, shape, obj, scale * _finger_thickness(spec.hand, mano_dir))
+    thickness = scale * _finger_thickness(spec.hand, mano_dir)
     grasp = int(trajectory.stage_boundaries[1])
-    poses = trajectory.part_poses
     anchor = obj.part_names.index(mode.anchor)
-    key = _solve_keyframe(
-        solver, mode, targets, poses[grasp], poses[grasp, anchor], settings.keyframe_steps
+    return _Sequence(spec, mode, rng, trajectory, shape, targets, thickness, grasp, anchor)
+
+
+def _generate(
+    specs: list[SequenceSpec],
+    settings: GeneratorSettings,
+    modes: list[GraspMode],
+    mano_dir: str | None,
+) -> list[GeneratedSequence]:
+    first = specs[0]
+    obj = generate(first.category, first.instance)
+    rig = _rig(first.hand, mano_dir)
+    batch = [
+        _draw(spec, mode, obj, rig, settings, mano_dir)
+        for spec, mode in zip(specs, modes, strict=True)
+    ]
+    solver = _Solver(rig, [item.shape for item in batch], obj)
+    approach_count, manipulation_count = _refine_counts(first.category, settings.stride)
+    keys = _solve_keyframes(solver, batch, settings.keyframe_steps)
+    plans = []
+    for item, key in zip(batch, keys, strict=True):
+        # The hand comes from behind its palm: the side opposite the one the palm faces.
+        behind_palm = -(item.poses[item.grasp, item.anchor, :3, :3] @ item.mode.palm_normal)
+        plans.append(_plan_approach(key, behind_palm, item.grasp + 1, item.rng))
+    approaches = _refine_approaches(solver, plans, batch, settings.approach_steps, approach_count)
+    carried, grips = [], []
+    for k, (item, key) in enumerate(zip(batch, keys, strict=True)):
+        # The anchor part's motion from the grasp frame on: world_t @ world_grasp^-1.
+        grasp_pose = item.poses[item.grasp, item.anchor]
+        carried.append(
+            _carry(key, item.poses[item.grasp :, item.anchor] @ np.linalg.inv(grasp_pose))
+        )
+        grips.append(_grip(solver, key, k, item.targets, item.poses[item.grasp]))
+    manipulations = _refine_manipulations(
+        solver, carried, keys, grips, batch, settings, manipulation_count
     )
-    # The hand comes from behind its palm: the side opposite the one the palm faces.
-    behind_palm = -(poses[grasp, anchor, :3, :3] @ mode.palm_normal)
-    plan = _plan_approach(key, behind_palm, grasp + 1, rng)
-    approach = _refine_approach(
-        solver, plan, poses[: grasp + 1], settings.approach_steps, settings.stride
-    )
-    # The anchor part's motion from the grasp frame on: world_t @ world_grasp^-1.
-    anchor_motion = poses[grasp:, anchor] @ np.linalg.inv(poses[grasp, anchor])
-    carried = _carry(key, anchor_motion)
-    grip = _grip(solver, key, targets, poses[grasp])
-    manipulation = _refine_manipulation(
-        solver,
-        carried,
-        key,
-        grip,
-        poses[grasp:],
-        settings.manipulation_steps,
-        settings.stride,
-        settings.tracking_steps,
-    )
-    track = _Track(
-        np.concatenate([approach.rotation, manipulation.rotation[1:]]),
-        np.concatenate([approach.wrist, manipulation.wrist[1:]]),
-        np.concatenate([approach.angles, manipulation.angles[1:]]),
-    )
-    motion = Motion(
-        hand=HandSpec(spec.hand, "right", shape),
-        hand_pose=_assemble_pose(solver, track),
-        wrist=track.wrist,
-        object=obj,
-        part_poses=trajectory.part_poses,
-        joint_values=trajectory.joint_values,
-        joint_names=trajectory.joint_names,
-        stage_boundaries=trajectory.stage_boundaries,
-        stage_names=trajectory.stage_names,
-        method=METHOD,
-        seed=spec.seed,
-        cams_version=__version__,
-    )
-    return GeneratedSequence(motion=motion, targets=targets, grasp_frame=grasp)
+    out = []
+    for item, approach, manipulation in zip(batch, approaches, manipulations, strict=True):
+        track = _Track(
+            np.concatenate([approach.rotation, manipulation.rotation[1:]]),
+            np.concatenate([approach.wrist, manipulation.wrist[1:]]),
+            np.concatenate([approach.angles, manipulation.angles[1:]]),
+        )
+        trajectory = item.trajectory
+        motion = Motion(
+            hand=HandSpec(item.spec.hand, "right", item.shape),
+            hand_pose=_assemble_pose(solver, track),
+            wrist=track.wrist,
+            object=obj,
+            part_poses=trajectory.part_poses,
+            joint_values=trajectory.joint_values,
+            joint_names=trajectory.joint_names,
+            stage_boundaries=trajectory.stage_boundaries,
+            stage_names=trajectory.stage_names,
+            method=METHOD,
+            seed=item.spec.seed,
+            cams_version=__version__,
+        )
+        out.append(GeneratedSequence(motion=motion, targets=item.targets, grasp_frame=item.grasp))
+    return out

@@ -13,11 +13,14 @@ instance seed, split, grasp mode, sequence seed, hand, frame counts and its scor
 (:func:`cams.metrics.score_file` of the written file: Pen %, Mov, Art, deepest penetration,
 contact ratio).
 
-Every file is written atomically (:mod:`cams.io.atomic`): a motion file first, then its record
-in ``.progress/``, so a run killed at any moment leaves only whole files, and ``resume``
-generates exactly the sequences without a record. The plan, the files and the manifest are pure
-functions of the parameters: a killed and resumed run writes the same bytes as one that was not
-interrupted, whatever the number of workers.
+The worker jobs are instances: an instance's sequences are generated together (one batch of
+fits, :func:`cams.dataset.sequence.generate_sequences`). Every file is written atomically
+(:mod:`cams.io.atomic`): a motion file first, then its record in ``.progress/``, so a run killed
+at any moment leaves only whole files, and ``resume`` generates again each instance with a
+sequence without a record (the whole batch, as its bytes depend on the batch) and writes the
+sequences that lack one. The plan, the files and the manifest are pure functions of the
+parameters: a killed and resumed run writes the same bytes as one that was not interrupted,
+whatever the number of workers.
 """
 
 from __future__ import annotations
@@ -212,45 +215,85 @@ def _record_path(out: Path, name: str) -> Path:
     return out / PROGRESS / f"{name}.json"
 
 
-def make_one(
-    spec: Any,
+def make_instance(
+    specs: Sequence[Any],
     out: str,
     settings: Any,
     modes_folder: str | None = None,
     mano_dir: str | None = None,
-) -> dict[str, Any]:
-    """Generate, write and score one sequence; write its record last. Returns the record."""
-    from cams.dataset.sequence import generate_sequence
+    skip: frozenset[str] = frozenset(),
+) -> list[dict[str, Any]]:
+    """Generate one instance's sequences together; write and score each one, its record last.
+
+    The whole instance is always generated (a batch's bytes depend on the batch), but the
+    sequences named in ``skip`` (written by an earlier run) are not written again.
+
+    Returns:
+        the records of the sequences written, in the order of ``specs``.
+    """
+    from cams.dataset.sequence import generate_sequences
     from cams.metrics import score_file
     from cams.motion import save_motion
 
     folder = Path(out)
-    path = folder / f"{spec.name}.npz"
-    made = generate_sequence(spec, settings, modes_folder, mano_dir)
-    save_motion(made.motion, path)
-    score = score_file(path, mano_dir=mano_dir)
-    boundaries = made.motion.stage_boundaries
-    record = {
-        "file": path.name,
-        "category": spec.category,
-        "instance": spec.instance,
-        "split": spec.split,
-        "mode": spec.mode,
-        "seed": spec.seed,
-        "hand": spec.hand,
-        "frames": made.motion.frames,
-        "stage_frames": [int(b) for b in np.diff(boundaries)],
-        "grasp_frame": made.grasp_frame,
-        "scores": {
-            "pen_percent": score.pen_percent,
-            "mov": score.mov,
-            "art": score.art,
-            "max_depth_mm": score.max_depth_mm,
-            "contact_ratio": score.contact_ratio,
-        },
-    }
-    write_json_atomic(_record_path(folder, spec.name), record)
-    return record
+    records = []
+    for spec, made in zip(
+        specs, generate_sequences(specs, settings, modes_folder, mano_dir), strict=True
+    ):
+        if spec.name in skip:
+            continue
+        path = folder / f"{spec.name}.npz"
+        save_motion(made.motion, path)
+        score = score_file(path, mano_dir=mano_dir)
+        boundaries = made.motion.stage_boundaries
+        record = {
+            "file": path.name,
+            "category": spec.category,
+            "instance": spec.instance,
+            "split": spec.split,
+            "mode": spec.mode,
+            "seed": spec.seed,
+            "hand": spec.hand,
+            "frames": made.motion.frames,
+            "stage_frames": [int(b) for b in np.diff(boundaries)],
+            "grasp_frame": made.grasp_frame,
+            "scores": {
+                "pen_percent": score.pen_percent,
+                "mov": score.mov,
+                "art": score.art,
+                "max_depth_mm": score.max_depth_mm,
+                "contact_ratio": score.contact_ratio,
+            },
+        }
+        write_json_atomic(_record_path(folder, spec.name), record)
+        records.append(record)
+    return records
+
+
+@dataclass(frozen=True)
+class _InstanceJob:
+    """One worker job: an instance's sequences, and those an earlier run already wrote."""
+
+    label: str
+    specs: tuple[Any, ...]
+    skip: frozenset[str]
+
+
+def _run_instance(job: _InstanceJob, **kwargs: Any) -> list[dict[str, Any]]:
+    return make_instance(job.specs, skip=job.skip, **kwargs)
+
+
+def _instance_jobs(specs: list[Any], done: dict[str, Any]) -> list[_InstanceJob]:
+    """The instances (in plan order) with a sequence still to make."""
+    groups: dict[tuple[str, int, str], list[Any]] = {}
+    for spec in specs:
+        groups.setdefault((spec.category, spec.instance, spec.split), []).append(spec)
+    jobs = []
+    for (category, instance, split), members in groups.items():
+        skip = frozenset(spec.name for spec in members if done[spec.name] is not None)
+        if len(skip) < len(members):
+            jobs.append(_InstanceJob(f"{category}-{split}-i{instance:06d}", tuple(members), skip))
+    return jobs
 
 
 @dataclass(frozen=True)
@@ -262,7 +305,7 @@ class MakeReport:
         planned: sequences the dataset holds.
         skipped: sequences already written by an earlier run (resume).
         made: sequences written by this run.
-        errors: the sequences that failed, one sentence each.
+        errors: the instances whose generation failed, one sentence each.
         complete: whether the manifest now lists every sequence.
         workers: worker processes used.
     """
@@ -426,17 +469,28 @@ def make_dataset(
     pending = [spec for spec in specs if done[spec.name] is None]
     if planned is not None:
         planned(len(pending), len(specs) - len(pending))
+    jobs = _instance_jobs(specs, done)
+    names = {job.label: [s.name for s in job.specs if s.name not in job.skip] for job in jobs}
+
+    def finished(label: str) -> None:
+        if progress is not None:
+            for name in names[label]:
+                progress(name)
+
     job = functools.partial(
-        make_one,
+        _run_instance,
         out=os.fspath(folder),
         settings=params.settings(),
         modes_folder=modes,
         mano_dir=None if mano_dir is None else os.fspath(mano_dir),
     )
-    results = run_jobs(job, pending, workers, progress, label=lambda spec: spec.name)
-    for spec, outcome in zip(pending, results.outcomes, strict=True):
+    results = run_jobs(job, jobs, workers, finished, label=lambda job: job.label)
+    made = 0
+    for outcome in results.outcomes:
         if not isinstance(outcome, JobError):
-            done[spec.name] = outcome
+            for record in outcome:
+                done[record["file"][: -len(".npz")]] = record
+                made += 1
     complete = all(done[spec.name] is not None for spec in specs)
     if complete:
         records = [done[spec.name] for spec in specs]
@@ -446,7 +500,7 @@ def make_dataset(
         out=os.fspath(folder),
         planned=len(specs),
         skipped=len(specs) - len(pending),
-        made=len(results.values),
+        made=made,
         errors=tuple(results.errors),
         complete=complete,
         workers=results.workers,

@@ -281,7 +281,7 @@ class _Problem:
                 raise InvalidInputError(f"targets.{name} holds negative weights")
             self.data[name] = tensor.reshape(s * t, *tensor.shape[2:])
         self._defaults()
-        self._box: torch.Tensor | None = None  # (P, B * V) box distances, see _candidates
+        self._box: torch.Tensor | None = None  # (P, B * V) distance bounds, see _candidates
         self._measured_at = torch.zeros(())
         for name in ("prior_angles", "prior_weights"):
             value = getattr(targets, name)
@@ -314,17 +314,27 @@ class _Problem:
             }
 
     def _candidates(self, vertices: torch.Tensor) -> list[torch.Tensor]:
-        """The penetration term's broad phase, with the box distances kept between steps.
+        """The penetration term's broad phase, with lower bounds of the distances kept between
+        steps.
 
-        A vertex that has moved by ``d`` since the distances were taken is at least its old
-        distance minus ``d`` from each box, so the kept distances bound the new ones from below
-        and the candidates stay a superset of the vertices within the margin: the term is
-        exact. The distances are taken again once some vertex has moved more than the slack.
+        When the bounds are taken, a vertex within the slack of a part's box gets its exact
+        signed distance from the engine, any other its distance from the box (which its signed
+        distance is at least). Signed distance changes no faster than the vertex moves, so a
+        vertex that has moved by ``d`` since is still at least its bound minus ``d`` from the
+        part: the candidates stay a superset of the vertices within the margin and the term is
+        exact. The bounds are taken again once some vertex has moved more than the slack. In a
+        grasp only the skin near the surface is then sent to the engine at each step, where the
+        box alone (a kettle's body holds its handle) would send most of the hand.
         """
         current = vertices.detach()
         moved = (current - self._measured_at).square().sum(-1).sqrt().flatten()
         if self._box is None or float(moved.max()) > FIT_BROAD_PHASE_SLACK:
-            self._box = terms.box_distances(current, self.meshes, self.data["part_poses"])
+            self._box = terms.distance_bounds(
+                current,
+                self.meshes,
+                self.data["part_poses"],
+                FIT_PENETRATION_MARGIN + FIT_BROAD_PHASE_SLACK,
+            )
             self._measured_at = current.clone()
             moved = torch.zeros_like(moved)
         near = self._box - moved <= FIT_PENETRATION_MARGIN

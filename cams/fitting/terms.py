@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
 import torch
 
 from cams.constants import FIT_CONTACT_SIGMA, FIT_PENETRATION_MARGIN
@@ -27,6 +28,7 @@ __all__ = [
     "anchor_loss",
     "box_distances",
     "direction_loss",
+    "distance_bounds",
     "finger_directions",
     "normal_alignment_loss",
     "patch_attraction_loss",
@@ -193,6 +195,43 @@ def box_distances(
         return (
             torch.stack(found) if found else points.new_zeros(0, points.shape[0] * points.shape[1])
         )
+
+
+def distance_bounds(
+    vertices: torch.Tensor, meshes: Sequence[Mesh], part_poses: torch.Tensor, reach: float
+) -> torch.Tensor:
+    """Lower bounds of every hand vertex's signed distance from each part: a broad phase.
+
+    A vertex within ``reach`` of a part's bounding box gets its exact signed distance (the
+    engine, no gradient); any other its distance from the box, which a point outside the box
+    is at least from the part.
+
+    Args:
+        vertices: (B, V, 3) hand vertices, world frame, metres.
+        meshes: P engine meshes, part frames.
+        part_poses: (B, P, 4, 4) part -> world per frame.
+        reach: metres from a box within which the exact distance is taken.
+
+    Returns:
+        (P, B * V) bounds in metres, vertex ``v`` of frame ``b`` at ``b * V + v``.
+    """
+    bounds = box_distances(vertices, meshes, part_poses)
+    with torch.no_grad():
+        count = vertices.shape[1]
+        flat = vertices.detach().reshape(-1, 3)
+        poses = part_poses.detach().to(flat)
+        for part, mesh in enumerate(meshes):
+            ids = torch.nonzero(bounds[part] <= reach).flatten()
+            if ids.numel() == 0:
+                continue
+            frame = ids // count
+            rotation, translation = poses[frame, part, :3, :3], poses[frame, part, :3, 3]
+            local = ((flat[ids] - translation)[:, :, None] * rotation).sum(1)
+            found = mesh.signed_distance(local.cpu().double().numpy(), max_distance=reach)
+            # Beyond ``reach`` the engine answers +inf outside: reach is the bound there.
+            exact = np.minimum(found.distance, reach)
+            bounds[part, ids] = torch.as_tensor(exact, dtype=bounds.dtype, device=bounds.device)
+    return bounds
 
 
 def penetration_loss(
