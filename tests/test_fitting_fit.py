@@ -182,6 +182,40 @@ def test_penetration_is_pushed_out_and_the_hand_moves_little():
     assert_inside_limits(result.pose)
 
 
+def test_the_cached_broad_phase_and_partial_skinning_are_exact():
+    """Step by step (moves below and past the broad phase's slack), the fit's penetration term
+    and its gradient equal the plain term over every vertex of every frame."""
+    from cams.constants import FIT_BROAD_PHASE_SLACK, FIT_PENETRATION_MARGIN
+    from cams.fitting.solver import _Problem
+    from cams.rotations import rotation_6d_to_matrix
+
+    hand = rig()
+    start = palm_down_start(1, 3, torch.tensor([0.05, 0.0, 0.043], dtype=torch.float64))
+    poses = np.broadcast_to(np.eye(4), (1, 3, 1, 4, 4))
+    targets = FitTargets(meshes=[box_mesh()], part_poses=poses)
+    problem = _Problem(hand, targets, FitWeights(penetration=1.0), 1, 3)
+    rest = hand.rest()
+    # Down into the box by steps of a third of the slack, then one jump of twice the slack.
+    drops = [0.0, FIT_BROAD_PHASE_SLACK / 3, FIT_BROAD_PHASE_SLACK / 3, 2 * FIT_BROAD_PHASE_SLACK]
+    wrist = start.wrist.clone()
+    for drop in drops:
+        wrist = wrist - torch.tensor([0.0, 0.0, drop], dtype=torch.float64)
+        mine = wrist.clone().requires_grad_(True)
+        cached = problem.losses(start.rotation, mine, start.raw, rest)["penetration"]
+        (cached_grad,) = torch.autograd.grad(cached, mine)
+        plain_wrist = wrist.clone().requires_grad_(True)
+        rotation = rotation_6d_to_matrix(start.rotation.reshape(3, 6))
+        angles = hand.lower + (hand.upper - hand.lower) * torch.sigmoid(start.raw.reshape(3, 15, 3))
+        vertices = hand.pose(rest, rotation, angles, plain_wrist.reshape(3, 3)).vertices
+        plain = terms.penetration_loss(
+            vertices, [box_mesh()], torch.as_tensor(np.array(poses[0])), FIT_PENETRATION_MARGIN
+        )
+        (plain_grad,) = torch.autograd.grad(plain, plain_wrist)
+        assert float(plain.detach()) > 0.0
+        torch.testing.assert_close(cached, plain, rtol=1e-9, atol=0.0)
+        torch.testing.assert_close(cached_grad, plain_grad, rtol=1e-9, atol=1e-15)
+
+
 def test_pads_touch_their_targets_facing_the_surface_without_penetrating():
     s, t = 1, 2
     start = palm_down_start(s, t, torch.tensor([0.12, 0.0, 0.06], dtype=torch.float64))
@@ -346,7 +380,7 @@ def test_terms_with_zero_weight_are_not_computed(monkeypatch):
     assert not engine_calls
     calls.clear()
     fit(rig(), start, targets, FitWeights(penetration=1.0), steps=2)
-    assert set(calls) == {"penetration_loss", "box_distances"} and engine_calls
+    assert set(calls) == {"penetration_loss", "distance_bounds", "box_distances"} and engine_calls
 
 
 def test_the_same_inputs_and_seed_give_the_same_bits():

@@ -67,7 +67,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a change to the generator changes its output for the same spec.
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 #: The ``method`` the motion files name.
 METHOD = "demonstration"
 #: The hand kinds a spec may name.
@@ -360,12 +360,14 @@ class _Solver:
         weights: Any,
         steps: int,
         lr: float = 0.1,
+        which: list[int] | None = None,
     ) -> list[_Track]:
         """Adam from ``tracks`` (one per sequence, equal lengths; ``lr`` for angles and
         rotation, a tenth of it in metres for the wrist, decaying to a tenth by the last step).
 
         ``targets`` holds :class:`~cams.fitting.FitTargets` fields as lists, one (T, ...) array
-        per sequence (``meshes`` and the obstacles' poses are added here).
+        per sequence (``meshes`` and the obstacles' poses are added here). ``which``: the
+        batch's sequences the tracks are (all, in order, if None).
         """
         from cams.fitting import FitTargets, fit
 
@@ -375,6 +377,7 @@ class _Solver:
         if "part_poses" in stacked:
             stacked["part_poses"] = self.poses_with_table(stacked["part_poses"])
         frames = len(tracks[0].wrist)
+        shapes = self.shapes if which is None else self.shapes[which]
         result = fit(
             self.rig,
             self.variables(tracks),
@@ -384,7 +387,7 @@ class _Solver:
             lr=lr,
             wrist_lr=0.1 * lr,
             final_lr=0.1,
-            shape=self.shapes[:, None].expand(-1, frames, -1),
+            shape=shapes[:, None].expand(-1, frames, -1),
         )
         return self.tracks(result.variables)
 
@@ -489,16 +492,21 @@ def _keyframe_start(
     return start, targets
 
 
-def _solve_keyframes(solver: _Solver, batch: list[_Sequence], steps: int) -> list[_Track]:
-    """The grasp of every sequence: pads onto the contacts from the placed preset hand, half
-    the steps free, then with the parts and table pushing the skin out."""
+def _solve_keyframes(
+    solver: _Solver, batch: list[_Sequence], which: list[int], steps: int
+) -> list[_Track]:
+    """The grasps of the sequences ``which`` of the batch (``batch`` holds just those): pads
+    onto the contacts from the placed preset hand, half the steps free, then with the parts
+    and table pushing the skin out."""
     from cams.fitting import FitWeights
 
-    starts, targets = _gather(_keyframe_start(solver, item, k) for k, item in enumerate(batch))
+    starts, targets = _gather(
+        _keyframe_start(solver, item, k) for k, item in zip(which, batch, strict=True)
+    )
     free = FitWeights(pad=1e5, pad_normal=5.0, pose_prior=0.2)
-    reached = solver.fit(starts, targets, free, steps // 2)
+    reached = solver.fit(starts, targets, free, steps // 2, which=which)
     held = replace(free, penetration=3e4)
-    return solver.fit(reached, targets, held, steps - steps // 2)
+    return solver.fit(reached, targets, held, steps - steps // 2, which=which)
 
 
 def _gather(
@@ -997,7 +1005,8 @@ def _generate(
     ]
     solver = _Solver(rig, [item.shape for item in batch], obj)
     approach_count, manipulation_count = _refine_counts(first.category, settings.stride)
-    keys = _solve_keyframes(solver, batch, settings.keyframe_steps)
+
+    keys = _solve_keyframes(solver, batch, list(range(len(batch))), settings.keyframe_steps)
     plans = []
     for item, key in zip(batch, keys, strict=True):
         # The hand comes from behind its palm: the side opposite the one the palm faces.
@@ -1037,5 +1046,5 @@ def _generate(
             seed=item.spec.seed,
             cams_version=__version__,
         )
-        out.append(GeneratedSequence(motion=motion, targets=item.targets, grasp_frame=item.grasp))
+        out.append(GeneratedSequence(motion, item.targets, item.grasp))
     return out

@@ -294,24 +294,25 @@ class _Problem:
         if "prior_angles" not in self.data:
             reference = rig.model.v_template
             self.data["prior_angles"] = relaxed_angles(reference.dtype, reference.device)
-        # The vertices the active terms read, as ids into the posed vertices.
-        groups = {
+        # The vertices the active terms read. Without penetration: the groups, posed one after
+        # the other (``slices`` index into them). With it, each step poses every vertex without
+        # gradient for the broad phase, then only the groups and the penetration candidates with
+        # it (``losses``): the backward pass of skinning every vertex of every frame was most of
+        # a step's cost, and few vertices are near a surface.
+        self.groups = {
             name: ids
             for name, ids in (("pad", rig.pad_ids), ("segment", rig.segment_ids))
             if name in self.active
         }
-        self.vertex_ids: torch.Tensor | None = None  # pose every vertex (penetration needs all)
-        self.slices: dict[str, torch.Tensor] = groups
-        if "penetration" not in self.active:  # pose only the groups, one after the other
-            flat = [ids.flatten() for ids in groups.values()]
-            self.vertex_ids = torch.cat(flat) if flat else rig.tip_ids[:0]
-            offsets = np.cumsum([0] + [ids.numel() for ids in flat])
-            self.slices = {
-                name: torch.arange(int(start), int(start) + ids.numel(), device=ids.device).reshape(
-                    ids.shape
-                )
-                for (name, ids), start in zip(groups.items(), offsets, strict=False)
-            }
+        flat = [ids.flatten() for ids in self.groups.values()]
+        self.vertex_ids = torch.cat(flat) if flat else rig.tip_ids[:0]
+        offsets = np.cumsum([0] + [ids.numel() for ids in flat])
+        self.slices = {
+            name: torch.arange(int(start), int(start) + ids.numel(), device=ids.device).reshape(
+                ids.shape
+            )
+            for (name, ids), start in zip(self.groups.items(), offsets, strict=False)
+        }
 
     def _candidates(self, vertices: torch.Tensor) -> list[torch.Tensor]:
         """The penetration term's broad phase, with lower bounds of the distances kept between
@@ -371,7 +372,21 @@ class _Problem:
         rotation = rotation_6d_to_matrix(rotation6d.reshape(b, 6))
         angles = rig.lower + (rig.upper - rig.lower) * torch.sigmoid(raw.reshape(b, 15, 3))
         flat_wrist = wrist.reshape(b, 3)
-        out = rig.pose(rest, rotation, angles, flat_wrist, self.vertex_ids)
+        candidates: list[torch.Tensor] = []
+        slices = self.slices
+        if "penetration" in active:
+            with torch.no_grad():
+                everything = rig.pose(rest, rotation, angles, flat_wrist).vertices
+            count = everything.shape[1]
+            near = self._candidates(everything)  # flat ids b * V + v, per part
+            used = torch.unique(torch.cat([self.vertex_ids, *[ids % count for ids in near]]))
+            lookup = torch.full((count,), -1, dtype=torch.long, device=used.device)
+            lookup[used] = torch.arange(len(used), device=used.device)
+            out = rig.pose(rest, rotation, angles, flat_wrist, used)
+            candidates = [(ids // count) * len(used) + lookup[ids % count] for ids in near]
+            slices = {name: lookup[ids] for name, ids in self.groups.items()}
+        else:
+            out = rig.pose(rest, rotation, angles, flat_wrist, self.vertex_ids)
         found: dict[str, torch.Tensor] = {}
         if "tip" in active:
             tips = out.joints[:, [4 * f + 4 for f in range(_FINGERS)]]
@@ -381,7 +396,7 @@ class _Problem:
                 out.joints, data["directions"], data["direction_weights"]
             )
         if "pad" in active:
-            pads = out.vertices[:, self.slices["pad"]].mean(-2)
+            pads = out.vertices[:, slices["pad"]].mean(-2)
             found["pad"] = terms.point_loss(pads, data["pads"], data["pad_weights"])
         if "pad_normal" in active:
             found["pad_normal"] = terms.normal_alignment_loss(
@@ -389,7 +404,7 @@ class _Problem:
             )
         if "segment" in active:
             found["segment"] = terms.patch_attraction_loss(
-                out.vertices[:, self.slices["segment"]],
+                out.vertices[:, slices["segment"]],
                 rig.segment_mask,
                 data["patch_points"],
                 data["patch_valid"],
@@ -403,7 +418,7 @@ class _Problem:
                 self.meshes,
                 data["part_poses"],
                 FIT_PENETRATION_MARGIN,
-                self._candidates(out.vertices),
+                candidates,
             )
         if "pose_prior" in active:
             found["pose_prior"] = terms.pose_prior_loss(
