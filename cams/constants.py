@@ -113,6 +113,11 @@ FIT_PENETRATION_MARGIN = 0.0005
 #: A finger's pad: tip-segment vertices between these fractions of the way from the distal
 #: joint to the fingertip (dimensionless), the palmar side of the distal phalanx below the tip.
 FIT_PAD_BAND = (0.35, 0.8)
+#: The hand's collision capsules (HandRig.capsules) have this fraction of the skin's median
+#: distance from their axes as radius (dimensionless). 1: a fitted fist then has no finger
+#: inside the hand by the mesh's own measure (cams.dataset.quality), where 0.8 left 3.5 mm and
+#: 0.9 left 2.6 mm (tests/test_fitting_fit.py).
+FIT_CAPSULE_SCALE = 1.0
 #: The pad point is the mean of this many of the pad band's most palmar vertices (count).
 FIT_PAD_VERTICES = 3
 

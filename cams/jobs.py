@@ -39,7 +39,7 @@ from typing import Any, Generic, TypeVar
 
 from cams.errors import CamsError, InvalidInputError
 
-__all__ = ["JobError", "JobResults", "available_cores", "plan_workers", "run_jobs"]
+__all__ = ["JobError", "JobResults", "available_cores", "job_error", "plan_workers", "run_jobs"]
 
 In = TypeVar("In")
 Out = TypeVar("Out")
@@ -239,7 +239,7 @@ def _call(fn: Callable[[In], Out], item: In, name: str) -> Out | JobError:
     try:
         return fn(item)
     except Exception as err:  # one bad input must not end the batch
-        return _job_error(name, err)
+        return job_error(name, err)
 
 
 def _collect(future: Future[Any], name: str) -> Any:
@@ -254,10 +254,12 @@ def _collect(future: Future[Any], name: str) -> Any:
             "the inputs it had not finished were not run",
         )
     except Exception as err:  # e.g. a result that cannot be pickled
-        return _job_error(name, err)
+        return job_error(name, err)
 
 
-def _job_error(name: str, err: Exception) -> JobError:
+def job_error(name: str, err: Exception) -> JobError:
+    """The :class:`JobError` of input ``name`` failing with ``err``: one sentence that names
+    the input (a job runner's own failures, Ray's included, are reported the same way)."""
     if isinstance(err, MemoryError):
         detail = f" ({err})" if str(err) else ""
         message = f"not enough memory{detail}"

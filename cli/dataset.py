@@ -80,6 +80,16 @@ def make(
         ),
     ] = None,
     mano_dir: ManoDirOpt = None,
+    ray: Annotated[
+        str | None,
+        typer.Option(
+            "--ray",
+            metavar="ADDRESS",
+            help="Run on an existing Ray cluster (e.g. 'auto', 'ray://HOST:10001') instead of "
+            "local workers; needs the extra cams[ray].",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Generate demonstrations: one motion file per sequence, and a manifest.json.
 
@@ -123,6 +133,7 @@ def make(
             modes_folder=modes,
             mano_dir=mano_dir,
             planned=planned,
+            ray=ray,
         )
     for error in report.errors:
         print_error(error.message)

@@ -40,8 +40,8 @@ import numpy as np
 
 from cams import __version__
 from cams.errors import InvalidInputError, ModelFileError, OutputFileError
-from cams.io.atomic import write_json_atomic
-from cams.jobs import JobError, run_jobs
+from cams.io.atomic import write_bytes_atomic, write_json_atomic
+from cams.jobs import JobError, job_error, run_jobs
 
 __all__ = [
     "DATASET_FORMAT",
@@ -283,6 +283,63 @@ def _run_instance(job: _InstanceJob, **kwargs: Any) -> list[dict[str, Any]]:
     return make_instance(job.specs, skip=job.skip, **kwargs)
 
 
+def _instance_files(job: _InstanceJob, **kwargs: Any) -> list[tuple[dict[str, Any], bytes]]:
+    """:func:`make_instance` into a private folder: each record with its motion file's bytes
+    (a Ray task's answer, which the driver writes: the cluster's nodes need not share a disk)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="cams-dataset-") as folder:
+        records = make_instance(job.specs, out=folder, skip=job.skip, **kwargs)
+        return [(record, (Path(folder) / record["file"]).read_bytes()) for record in records]
+
+
+def _run_on_ray(
+    address: str,
+    jobs: list[_InstanceJob],
+    folder: Path,
+    finished: Callable[[str], None],
+    **kwargs: Any,
+) -> list[list[dict[str, Any]] | JobError]:
+    """Run the instance jobs as Ray tasks on the cluster at ``address`` (or the Ray this
+    process has already started) and write each one's files here as it comes back, motion
+    files first, then their records."""
+    try:
+        import ray
+    except ImportError:
+        raise InvalidInputError(
+            "--ray needs Ray, which is not installed: pip install 'cams[ray]'"
+        ) from None
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, log_to_driver=False)
+        except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError...
+            raise InvalidInputError(f"cannot reach a Ray cluster at {address!r}: {err}") from None
+    task = ray.remote(num_cpus=1, max_retries=0)(_instance_files)
+    pending = {task.remote(job, **kwargs): i for i, job in enumerate(jobs)}
+    outcomes: list[list[dict[str, Any]] | JobError] = [[] for _ in jobs]
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(ready[0])
+            label = jobs[index].label
+            try:
+                answer = ray.get(ready[0])
+            except Exception as err:  # a task's exception arrives wrapped (RayTaskError.cause)
+                cause = getattr(err, "cause", None)
+                outcomes[index] = job_error(label, cause if isinstance(cause, Exception) else err)
+                continue
+            for record, data in answer:
+                write_bytes_atomic(folder / record["file"], data)
+                write_json_atomic(_record_path(folder, record["file"][: -len(".npz")]), record)
+            outcomes[index] = [record for record, _ in answer]
+            finished(label)
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    return outcomes
+
+
 def _instance_jobs(specs: list[Any], done: dict[str, Any]) -> list[_InstanceJob]:
     """The instances (in plan order) with a sequence still to make."""
     groups: dict[tuple[str, int, str], list[Any]] = {}
@@ -307,7 +364,7 @@ class MakeReport:
         made: sequences written by this run.
         errors: the instances whose generation failed, one sentence each.
         complete: whether the manifest now lists every sequence.
-        workers: worker processes used.
+        workers: worker processes used (0: the jobs ran on Ray).
     """
 
     out: str
@@ -433,6 +490,7 @@ def make_dataset(
     modes_folder: str | os.PathLike[str] | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
     planned: Callable[[int, int], None] | None = None,
+    ray: str | None = None,
 ) -> MakeReport:
     """Make (or, with ``resume``, continue) the dataset ``params`` in the folder ``out``.
 
@@ -445,6 +503,9 @@ def make_dataset(
         modes_folder: grasp-mode files (``CATEGORY.json``) to use instead of the built-in ones.
         mano_dir: where MANO is, for ``params.hand == "mano"``.
         planned: called once with (sequences to make now, sequences already made).
+        ray: run the instances as tasks on the Ray cluster at this address (``"auto"``,
+            ``"ray://HOST:PORT"``; the Ray this process has started, if any) instead of local
+            workers; the same files come back and are written here (``workers`` is unused).
 
     Returns:
         :class:`MakeReport`; the manifest lists the sequences only when ``complete``.
@@ -477,16 +538,21 @@ def make_dataset(
             for name in names[label]:
                 progress(name)
 
-    job = functools.partial(
-        _run_instance,
-        out=os.fspath(folder),
-        settings=params.settings(),
-        modes_folder=modes,
-        mano_dir=None if mano_dir is None else os.fspath(mano_dir),
-    )
-    results = run_jobs(job, jobs, workers, finished, label=lambda job: job.label)
+    common: dict[str, Any] = {
+        "settings": params.settings(),
+        "modes_folder": modes,
+        "mano_dir": None if mano_dir is None else os.fspath(mano_dir),
+    }
+    if ray is not None:
+        outcomes = _run_on_ray(ray, jobs, folder, finished, **common)
+        used = 0
+    else:
+        job = functools.partial(_run_instance, out=os.fspath(folder), **common)
+        results = run_jobs(job, jobs, workers, finished, label=lambda job: job.label)
+        outcomes, used = results.outcomes, results.workers
     made = 0
-    for outcome in results.outcomes:
+    errors = [outcome for outcome in outcomes if isinstance(outcome, JobError)]
+    for outcome in outcomes:
         if not isinstance(outcome, JobError):
             for record in outcome:
                 done[record["file"][: -len(".npz")]] = record
@@ -501,9 +567,9 @@ def make_dataset(
         planned=len(specs),
         skipped=len(specs) - len(pending),
         made=made,
-        errors=tuple(results.errors),
+        errors=tuple(errors),
         complete=complete,
-        workers=results.workers,
+        workers=used,
     )
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
-from cams.constants import FIT_PAD_BAND, FIT_PAD_VERTICES
+from cams.constants import FIT_CAPSULE_SCALE, FIT_PAD_BAND, FIT_PAD_VERTICES
 from cams.errors import InvalidInputError
 from cams.hand.anatomy import anatomical_frames, anatomical_rotations, joint_limits
 from cams.hand.model import FINGER_JOINTS, FINGERS, HandModel, RestHand
@@ -37,11 +37,13 @@ class RigOutput:
         joints: (B, 21, 3) world positions, :data:`cams.hand.JOINT_NAMES_21` order.
         vertices: (B, N, 3) world positions of the vertices asked for (all V by default).
         rotations: (B, 16, 3, 3) world rotation of each joint's frame (MANO joint order).
+        positions: (B, 16, 3) world position of each of those joints.
     """
 
     joints: torch.Tensor
     vertices: torch.Tensor
     rotations: torch.Tensor
+    positions: torch.Tensor
 
 
 class HandRig:
@@ -61,6 +63,15 @@ class HandRig:
             distal joint's palmar axis, which its world rotation carries along.
         segment_ids: (5, M) each finger's tip-segment vertices, padded by repeating the first.
         segment_mask: (5, M) bool, False on the padding.
+        capsules: (19, 2) the hand's collision capsules as end joints (indices into the 21
+            joints): the palm as four rays from the wrist to the index..little MCPs, then each
+            finger's three segments (CAMS order, proximal first).
+        capsule_radii: (19,) their radii: ``FIT_CAPSULE_SCALE`` of the median distance from
+            the axis of the rest skin nearest to it (metres, the mean shape).
+        capsule_pairs: (K, 2) capsules that must not overlap: each finger's two distal
+            segments against the palm and against every segment of the other fingers, less the
+            pairs that overlap already in the flat or relaxed hand (neighbours by construction,
+            such as the thumb's base over the palm).
     """
 
     def __init__(self, model: HandModel) -> None:
@@ -87,6 +98,7 @@ class HandRig:
             [torch.arange(width, device=device) < len(s) for s in segments]
         )
         self.pad_ids = self._pad_vertices(segments)
+        self.capsules, self.capsule_radii, self.capsule_pairs = self._capsules()
 
     def _pad_vertices(self, segments: list[torch.Tensor]) -> torch.Tensor:
         rest = self.model.rest()  # the flat hand (pose 0, as flat_hand_mean is required)
@@ -108,6 +120,66 @@ class HandRig:
             score = torch.where(band, palmar, torch.full_like(palmar, -torch.inf))
             pads.append(ids[torch.topk(score, FIT_PAD_VERTICES).indices])
         return torch.stack(pads)
+
+    def _capsules(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        from cams.fitting.bounded import relaxed_angles
+        from cams.fitting.terms import segment_distances
+
+        device = self.model.v_template.device
+        palm = [(0, 1 + 4 * f) for f in range(1, len(FINGERS))]
+        fingers = [(1 + 4 * f + k, 2 + 4 * f + k) for f in range(len(FINGERS)) for k in range(3)]
+        capsules = torch.tensor(palm + fingers, device=device)
+        rest = self.model(torch.zeros(1, 48, dtype=self.model.v_template.dtype))
+        ends = rest.joints[0][capsules]  # (C, 2, 3)
+        vertices = rest.vertices[0]
+        count = len(capsules)
+        axis_distance = segment_distances(
+            vertices[:, None].expand(-1, count, -1),
+            vertices[:, None].expand(-1, count, -1),
+            ends[None, :, 0].expand(len(vertices), -1, -1),
+            ends[None, :, 1].expand(len(vertices), -1, -1),
+        )  # (V, C): each vertex's distance from each axis
+        nearest = axis_distance.argmin(-1)
+        radii = (
+            torch.stack([axis_distance[nearest == c, c].median() for c in range(count)])
+            * FIT_CAPSULE_SCALE
+        )
+        candidates = []
+        for f in range(len(FINGERS)):
+            distal = [len(palm) + 3 * f + 1, len(palm) + 3 * f + 2]
+            others = [
+                len(palm) + 3 * g + k for g in range(len(FINGERS)) if g != f for k in range(3)
+            ]
+            candidates += [(a, b) for a in distal for b in [*range(len(palm)), *others]]
+        pairs = torch.tensor(candidates, device=device)
+        # Drop the pairs that overlap in the flat hand or the relaxed one.
+        flat_joints = rest.joints
+        relaxed = self.pose(
+            self.rest(),
+            torch.eye(3, dtype=flat_joints.dtype, device=device)[None],
+            relaxed_angles(flat_joints.dtype, device)[None],
+            torch.zeros(1, 3, dtype=flat_joints.dtype, device=device),
+            self.tip_ids[:0],
+        ).joints
+        self._mean_span = float(self._span(rest.joints16[0]))
+        keep = torch.ones(len(pairs), dtype=torch.bool, device=device)
+        for joints in (flat_joints, relaxed):
+            points = joints[0][capsules]
+            a, b = points[pairs[:, 0]], points[pairs[:, 1]]
+            gap = segment_distances(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+            keep &= gap > radii[pairs[:, 0]] + radii[pairs[:, 1]]
+        return capsules, radii, pairs[keep]
+
+    @staticmethod
+    def _span(joints16: torch.Tensor) -> torch.Tensor:
+        """The wrist to middle-MCP distance of rest joints (..., 16, 3) (MANO order)."""
+        return (joints16[..., 4, :] - joints16[..., 0, :]).norm(dim=-1)
+
+    def scaled_capsule_radii(self, rest: RestHand) -> torch.Tensor:
+        """(C,) or (B, C) the capsule radii for a shaped hand: scaled with its size (the wrist
+        to middle-MCP distance against the mean shape's)."""
+        scale = self._span(rest.joints) / self._mean_span
+        return self.capsule_radii * scale[..., None] if scale.dim() else self.capsule_radii * scale
 
     # -- posing --------------------------------------------------------------------------
     def rest(self, shape: torch.Tensor | None = None) -> RestHand:
@@ -138,7 +210,7 @@ class HandRig:
             [rotation[:, None], anatomical_rotations(angles, self.frames, self.side)], dim=1
         )
         out = self.model.pose_rotations(local, wrist, rest, vertex_ids)
-        return RigOutput(joints=out.joints, vertices=out.vertices, rotations=out.rotations)
+        return RigOutput(out.joints, out.vertices, out.rotations, out.joints16)
 
     def pad_normals(self, rotations: torch.Tensor) -> torch.Tensor:
         """(B, 5, 3) outward unit pad normals from :attr:`RigOutput.rotations` (B, 16, 3, 3)."""

@@ -281,8 +281,13 @@ class _Problem:
                 raise InvalidInputError(f"targets.{name} holds negative weights")
             self.data[name] = tensor.reshape(s * t, *tensor.shape[2:])
         self._defaults()
-        self._box: torch.Tensor | None = None  # (P, B * V) distance bounds, see _candidates
+        # The broad phase's state (see _candidates): (P, B * V) distance bounds, and the
+        # vertices and joints (rotations, positions) when they were taken.
+        self._box: torch.Tensor | None = None
         self._measured_at = torch.zeros(())
+        self._at_rotations = self._at_positions = torch.zeros(())
+        self._reach_of: torch.Tensor | None = None
+        self._no_vertices = rig.tip_ids[:0]
         for name in ("prior_angles", "prior_weights"):
             value = getattr(targets, name)
             if value is not None:
@@ -314,32 +319,67 @@ class _Problem:
             for (name, ids), start in zip(self.groups.items(), offsets, strict=False)
         }
 
-    def _candidates(self, vertices: torch.Tensor) -> list[torch.Tensor]:
+    def _candidates(
+        self, rest: Any, rotation: torch.Tensor, angles: torch.Tensor, wrist: torch.Tensor
+    ) -> list[torch.Tensor]:
         """The penetration term's broad phase, with lower bounds of the distances kept between
-        steps.
+        steps: per part, the flat ids (``b * V + v``) of the vertices that may be within the
+        margin.
 
         When the bounds are taken, a vertex within the slack of a part's box gets its exact
         signed distance from the engine, any other its distance from the box (which its signed
         distance is at least). Signed distance changes no faster than the vertex moves, so a
         vertex that has moved by ``d`` since is still at least its bound minus ``d`` from the
         part: the candidates stay a superset of the vertices within the margin and the term is
-        exact. The bounds are taken again once some vertex has moved more than the slack. In a
-        grasp only the skin near the surface is then sent to the engine at each step, where the
-        box alone (a kettle's body holds its handle) would send most of the hand.
+        exact. The bounds are taken again once some vertex may have moved more than the slack.
+        In a grasp only the skin near the surface is then sent to the engine at each step,
+        where the box alone (a kettle's body holds its handle) would send most of the hand.
+
+        How far a vertex has moved is bounded without skinning it: a skinned vertex is a
+        weighted mean of its joints' rigid motions ``R_j (x - J_j) + p_j``, so it has moved by
+        at most ``max_j |R_j - R_j'|_F r_j + |p_j - p_j'|`` over the joints that move it, ``r_j``
+        the farthest rest vertex joint ``j`` moves. Only the joints are posed at each step. A
+        model with pose blend shapes (MANO) moves its rest vertices with the pose, so its
+        vertices are all posed and measured at each step.
         """
-        current = vertices.detach()
-        moved = (current - self._measured_at).square().sum(-1).sqrt().flatten()
-        if self._box is None or float(moved.max()) > FIT_BROAD_PHASE_SLACK:
-            self._box = terms.distance_bounds(
-                current,
-                self.meshes,
-                self.data["part_poses"],
-                FIT_PENETRATION_MARGIN + FIT_BROAD_PHASE_SLACK,
-            )
-            self._measured_at = current.clone()
-            moved = torch.zeros_like(moved)
-        near = self._box - moved <= FIT_PENETRATION_MARGIN
-        return [torch.nonzero(row).flatten() for row in near]
+        with torch.no_grad():
+            if self.rig.model.has_pose_blend_shapes:
+                current = self.rig.pose(rest, rotation, angles, wrist).vertices
+                moved = (current - self._measured_at).square().sum(-1).sqrt().flatten()
+            else:
+                joints = self.rig.pose(rest, rotation, angles, wrist, self._no_vertices)
+                turn = (joints.rotations - self._at_rotations).flatten(2).norm(dim=-1)
+                shift = (joints.positions - self._at_positions).norm(dim=-1)
+                frame_moved = (turn * self._reach(rest) + shift).amax(-1)
+                moved = frame_moved.repeat_interleave(self.rig.model.num_vertices)
+            if self._box is None or float(moved.max()) > FIT_BROAD_PHASE_SLACK:
+                out = self.rig.pose(rest, rotation, angles, wrist)
+                self._box = terms.distance_bounds(
+                    out.vertices,
+                    self.meshes,
+                    self.data["part_poses"],
+                    FIT_PENETRATION_MARGIN + FIT_BROAD_PHASE_SLACK,
+                )
+                self._measured_at = out.vertices.clone()
+                self._at_rotations, self._at_positions = out.rotations, out.positions
+                moved = torch.zeros_like(moved)
+            near = self._box - moved <= FIT_PENETRATION_MARGIN
+            return [torch.nonzero(row).flatten() for row in near]
+
+    def _reach(self, rest: Any) -> torch.Tensor:
+        """(B or 1, 16) the farthest rest vertex each joint moves (skinning weight > 0) from
+        the joint, per shape (computed once: the shape is fixed in a fit)."""
+        if self._reach_of is None:
+            weights = self.rig.model.weights
+            vertices = rest.vertices if rest.vertices.dim() == 3 else rest.vertices[None]
+            joints = rest.joints if rest.joints.dim() == 3 else rest.joints[None]
+            columns = []
+            for j in range(weights.shape[1]):
+                moved_by = weights[:, j] > 0
+                gap = (vertices[:, moved_by] - joints[:, j : j + 1]).norm(dim=-1)
+                columns.append(gap.amax(-1) if gap.shape[1] else gap.new_zeros(gap.shape[0]))
+            self._reach_of = torch.stack(columns, dim=-1)
+        return self._reach_of
 
     def _defaults(self) -> None:
         ones = torch.ones(
@@ -375,10 +415,8 @@ class _Problem:
         candidates: list[torch.Tensor] = []
         slices = self.slices
         if "penetration" in active:
-            with torch.no_grad():
-                everything = rig.pose(rest, rotation, angles, flat_wrist).vertices
-            count = everything.shape[1]
-            near = self._candidates(everything)  # flat ids b * V + v, per part
+            count = rig.model.num_vertices
+            near = self._candidates(rest, rotation, angles, flat_wrist)
             used = torch.unique(torch.cat([self.vertex_ids, *[ids % count for ids in near]]))
             lookup = torch.full((count,), -1, dtype=torch.long, device=used.device)
             lookup[used] = torch.arange(len(used), device=used.device)
@@ -419,6 +457,10 @@ class _Problem:
                 data["part_poses"],
                 FIT_PENETRATION_MARGIN,
                 candidates,
+            )
+        if "self_penetration" in active:
+            found["self_penetration"] = terms.self_penetration_loss(
+                out.joints, rig.capsule_pairs, rig.capsules, rig.scaled_capsule_radii(rest)
             )
         if "pose_prior" in active:
             found["pose_prior"] = terms.pose_prior_loss(

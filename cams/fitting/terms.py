@@ -35,6 +35,8 @@ __all__ = [
     "penetration_loss",
     "point_loss",
     "pose_prior_loss",
+    "segment_distances",
+    "self_penetration_loss",
     "velocity_loss",
 ]
 
@@ -281,6 +283,52 @@ def penetration_loss(
         distance = signed_distance_torch(mesh, local)
         total = total + torch.relu(margin - distance).square().sum()
     return total
+
+
+def segment_distances(
+    a0: torch.Tensor, a1: torch.Tensor, b0: torch.Tensor, b1: torch.Tensor
+) -> torch.Tensor:
+    """Distances between segments ``a0-a1`` and ``b0-b1`` (..., 3) -> (...): the closest points
+    clamped onto both segments (Ericson, Real-Time Collision Detection, 5.1.9). ``a`` may be a
+    point (``a0 == a1``); ``b`` has a length."""
+    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
+    a, e = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
+    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    point = a <= 1e-18
+    safe_a = torch.where(point, torch.ones_like(a), a)
+    denominator = a * e - b * b
+    general = denominator > 1e-12 * safe_a * e  # not parallel, and a is a segment
+    s = torch.where(general, (b * f - c * e) / torch.where(general, denominator, e), 0.0)
+    s = s.clamp(0.0, 1.0)
+    t = (b * s + f) / e
+    # t outside [0, 1]: clamp it and take s again for that end of b.
+    s_low = torch.where(point, 0.0, (-c / safe_a).clamp(0.0, 1.0))
+    s_high = torch.where(point, 0.0, ((b - c) / safe_a).clamp(0.0, 1.0))
+    s = torch.where(t < 0, s_low, torch.where(t > 1, s_high, s))
+    t = t.clamp(0.0, 1.0)
+    gap = (a0 + s[..., None] * d1) - (b0 + t[..., None] * d2)
+    return gap.square().sum(-1).clamp_min(1e-18).sqrt()
+
+
+def self_penetration_loss(
+    joints: torch.Tensor, pairs: torch.Tensor, capsules: torch.Tensor, radii: torch.Tensor
+) -> torch.Tensor:
+    """Keep the hand's capsules apart: ``sum relu(r_a + r_b - d_ab)^2`` over capsule pairs.
+
+    Args:
+        joints: (B, 21, 3) world joints, :data:`cams.hand.JOINT_NAMES_21` order.
+        pairs: (K, 2) capsule pairs that must not overlap.
+        capsules: (C, 2) each capsule's end joints (indices into the 21).
+        radii: (C,) or (B, C) each capsule's radius, metres.
+
+    Returns:
+        Scalar, m^2.
+    """
+    ends = joints[:, capsules]  # (B, C, 2, 3)
+    a, b = ends[:, pairs[:, 0]], ends[:, pairs[:, 1]]  # (B, K, 2, 3)
+    distance = segment_distances(a[..., 0, :], a[..., 1, :], b[..., 0, :], b[..., 1, :])
+    overlap = radii[..., pairs[:, 0]] + radii[..., pairs[:, 1]] - distance
+    return torch.relu(overlap).square().sum()
 
 
 def pose_prior_loss(

@@ -28,6 +28,8 @@ class FitWeights:
         pad_normal: pads facing the surface (1 + pad normal . surface normal).
         segment: tip-segment vertices to their nearest patch points, Gaussian-weighted (m^-2).
         penetration: hand vertices out of the parts, ``relu(margin - sd)^2`` (m^-2).
+        self_penetration: the fingers' distal segments out of the palm and the other fingers,
+            on the rig's capsules (:attr:`HandRig.capsules`), ``relu(r_a + r_b - d)^2`` (m^-2).
         pose_prior: anatomical angles toward the natural (or preset) pose (rad^-2).
         pose_velocity: along time, first differences of the anatomical angles and the global
             rotation matrix (the released stage 1's pose smoothness).
@@ -45,6 +47,7 @@ class FitWeights:
     pad_normal: float = 0.0
     segment: float = 0.0
     penetration: float = 0.0
+    self_penetration: float = 0.0
     pose_prior: float = 0.0
     pose_velocity: float = 0.0
     pose_acceleration: float = 0.0
