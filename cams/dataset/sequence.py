@@ -99,9 +99,9 @@ class GeneratorSettings:
 
     keyframe_steps: int = 400
     approach_steps: int = 120
-    manipulation_steps: int = 150
-    tracking_steps: int = 20
-    stride: int = 3
+    manipulation_steps: int = 100
+    tracking_steps: int = 12
+    stride: int = 4
     timing_jitter: float = 0.15
     hand_scale_jitter: float = 1.0
 

@@ -69,7 +69,8 @@ class HandRig:
         capsule_radii: (19,) their radii: ``FIT_CAPSULE_SCALE`` of the median distance from
             the axis of the rest skin nearest to it (metres, the mean shape).
         capsule_pairs: (K, 2) capsules that must not overlap: each finger's two distal
-            segments against the palm and against every segment of the other fingers, less the
+            segments against the palm and against every segment of the other fingers, its tip
+            segment against its own first segment (the thumb's metacarpal), less the
             pairs that overlap already in the flat or relaxed hand (neighbours by construction,
             such as the thumb's base over the palm).
     """
@@ -151,6 +152,9 @@ class HandRig:
                 len(palm) + 3 * g + k for g in range(len(FINGERS)) if g != f for k in range(3)
             ]
             candidates += [(a, b) for a in distal for b in [*range(len(palm)), *others]]
+            # The tip segment against the finger's own first segment (the thumb's: the
+            # metacarpal, which holds the thenar): a tip curled back onto its own base.
+            candidates.append((distal[1], len(palm) + 3 * f))
         pairs = torch.tensor(candidates, device=device)
         # Drop the pairs that overlap in the flat hand or the relaxed one.
         flat_joints = rest.joints

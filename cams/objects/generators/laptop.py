@@ -2,7 +2,8 @@
 
 The base is a slab with rounded corners lying on the table. The lid is a slab whose back edge
 is a half cylinder about the hinge axis and whose front edge is rounded; closed (joint value 0)
-it rests 0.5 mm above the base. Because the hinge axis runs through the middle of the lid's
+it rests 0.5 mm above the base, its front reaching a few millimetres past the base's (the lip a
+thumb or fingertip lifts it by: a lid flush with the base cannot be got under). Because the hinge axis runs through the middle of the lid's
 thickness and the lid's back is round about it, no lid point ever comes below the lid's closed
 underside for any opening angle in [0, pi]: the lid cannot touch the base.
 
@@ -45,6 +46,8 @@ class Params:
     ``corner_radius``   0.004 .. 0.015   m     rounding of the corners seen from above
     ``hinge_inset``     0 .. 0.006       m     how far the lid's back sits in from the base's
     ``open_limit``      2.27 .. 2.62     rad   the hinge's upper limit (130..150 degrees)
+    ``overhang``        0.002 .. 0.006   m     how far the closed lid's front reaches past the
+                                               base's
     ==================  ===============  ====  ==================================================
     """
 
@@ -55,6 +58,7 @@ class Params:
     corner_radius: float = _params.param(0.004, 0.015, "m", "corner rounding seen from above")
     hinge_inset: float = _params.param(0.0, 0.006, "m", "lid back's inset from the base's back")
     open_limit: float = _params.param(2.27, 2.62, "rad", "the hinge's upper limit")
+    overhang: float = _params.param(0.002, 0.006, "m", "the closed lid's front past the base's")
 
 
 def sample(rng: np.random.Generator) -> Params:
@@ -112,7 +116,7 @@ def build(p: Params, name: str = "") -> ArticulatedObject:
     h = p.lid_thickness / 2
     hinge_y = p.depth / 2 - p.hinge_inset - h
     hinge_z = p.base_thickness + LID_GAP + h
-    length = hinge_y + p.depth / 2
+    length = hinge_y + p.depth / 2 + p.overhang
     base_v, base_f = _base(p)
     lid_v, lid_f = _lid(p, length)
     joint = Joint(
