@@ -128,6 +128,9 @@ GRASP_MAX_REGION = 0.03
 #: A template matched onto an instance may land at most this far from where it points
 #: (metres); farther, the template does not fit the instance's shape.
 GRASP_TEMPLATE_MAX_OFFSET = 0.03
+#: A jittered template that lands where no surface of its facing is near (past the bend of a
+#: handle) is drawn again this many times before its own position is taken (count).
+GRASP_JITTER_DRAWS = 8
 #: A mode's palm normal and finger direction may depart from right angles by this much
 #: (largest |cosine| between them, dimensionless).
 GRASP_PALM_ORTHOGONALITY = 0.1
@@ -136,6 +139,12 @@ GRASP_PALM_ORTHOGONALITY = 0.1
 #: within the scorer's contact distance of the surface (a target outside left pads 2-3 mm off,
 #: not touching by the scorer's 2 mm).
 DATASET_PAD_DEPTH = 0.001
+#: Human-likeness bounds on a demonstration (cams.dataset.quality, tests/test_dataset_quality.py):
+#: the wrist's largest acceleration (m/s^2; a brisk human reach peaks near 5-10) and any of the
+#: 21 joints' (m/s^2; the fingers close faster than the wrist moves).
+DATASET_MAX_WRIST_ACCELERATION = 15.0
+#: See DATASET_MAX_WRIST_ACCELERATION (m/s^2).
+DATASET_MAX_JOINT_ACCELERATION = 30.0
 #: Distance of the start hand H0 from the grasp (metres, a range): a reach of 30-50 cm.
 DATASET_REACH = (0.25, 0.40)
 #: How far the start hand is turned from its grasp orientation (degrees, a range).

@@ -18,9 +18,11 @@ from cams.motion import load_motion, save_motion
 from cams.objects import CATEGORIES
 from cams.objects.generators import generate
 
-#: Few fit steps: these tests check the motion's structure, not the fits' polish.
+#: Few fit steps: these tests check the motion's structure, not the fits' polish (the full
+#: settings are held to the human-likeness bounds in tests/test_dataset_quality.py). Every 3rd
+#: frame refined: with so few steps, every 4th (the default) lets a grip slip.
 QUICK = GeneratorSettings(
-    keyframe_steps=40, approach_steps=10, manipulation_steps=20, tracking_steps=5
+    keyframe_steps=40, approach_steps=10, manipulation_steps=20, tracking_steps=5, stride=3
 )
 #: One mode of each category: the first.
 SAMPLE = [SequenceSpec(c, 11, "train", load_grasp_modes(c)[0].name, 3) for c in sorted(CATEGORIES)]

@@ -43,6 +43,7 @@ import numpy as np
 
 from cams.constants import (
     CONTACT_NORMAL_ANGLE,
+    GRASP_JITTER_DRAWS,
     GRASP_MAX_REGION,
     GRASP_PALM_ORTHOGONALITY,
     GRASP_TEMPLATE_MAX_OFFSET,
@@ -411,7 +412,9 @@ def instantiate(
     Each template goes from its part's normalised space to the part's metric frame, moves by a
     uniform draw in the disc of radius ``region`` at right angles to its normal (when ``rng``
     is given; none without), and is projected onto the surface: the nearest point among the
-    faces whose normal lies within ``CONTACT_NORMAL_ANGLE`` of the template's.
+    faces whose normal lies within ``CONTACT_NORMAL_ANGLE`` of the template's. A draw that
+    finds no such face within ``GRASP_TEMPLATE_MAX_OFFSET`` is drawn again, up to
+    ``GRASP_JITTER_DRAWS`` times, and then the template's own position is taken.
 
     Raises:
         InvalidInputError: ``obj`` is not of the mode's category, or a template finds no face
@@ -427,18 +430,26 @@ def instantiate(
     points, normals, offsets = [], [], []
     for template, k in zip(mode.contacts, parts, strict=True):
         part = obj.parts[int(k)]
-        position = part.normalization.denormalize(template.position)
-        if rng is not None and template.region > 0:
-            radius = template.region * np.sqrt(rng.uniform())
-            angle = rng.uniform(0.0, 2.0 * np.pi)
-            position = position + radius * (
-                np.array([np.cos(angle), np.sin(angle)]) @ _tangent_basis(template.normal)
+        centre = part.normalization.denormalize(template.position)
+        # Jittered positions first (each drawn again if it lands where no surface of the
+        # template's facing is near: past a handle's bend), then the template's own.
+        draws = GRASP_JITTER_DRAWS if rng is not None and template.region > 0 else 0
+        for draw in range(draws + 1):
+            position = centre
+            if draw < draws:
+                assert rng is not None
+                radius = template.region * np.sqrt(rng.uniform())
+                angle = rng.uniform(0.0, 2.0 * np.pi)
+                position = centre + radius * (
+                    np.array([np.cos(angle), np.sin(angle)]) @ _tangent_basis(template.normal)
+                )
+            found = part.engine_mesh().project_contact(
+                position[None], template.normal[None], CONTACT_NORMAL_ANGLE
             )
-        found = part.engine_mesh().project_contact(
-            position[None], template.normal[None], CONTACT_NORMAL_ANGLE
-        )
-        offset = float(found.distance[0])
-        if found.face[0] < 0 or not offset <= GRASP_TEMPLATE_MAX_OFFSET:
+            offset = float(found.distance[0])
+            if found.face[0] >= 0 and offset <= GRASP_TEMPLATE_MAX_OFFSET:
+                break
+        else:
             raise InvalidInputError(
                 f"grasp mode {mode.name!r}: the {template.finger}'s template finds no surface of "
                 f"{obj.name or obj.category}'s {template.part} facing "

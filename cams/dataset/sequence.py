@@ -6,8 +6,9 @@ A sequence is built in three steps, each a fit of :mod:`cams.fitting` where a ha
    (:func:`cams.dataset.grasp_modes.instantiate`, jittered within their regions) and the hand is
    solved onto them at the grasp frame, the end of the approach stage: finger pads on the
    contact points (a hair outside the surface), pads facing the surface, no vertex inside a part
-   or the table, the free fingers near the mode's curl preset. It starts from the mode's palm
-   orientation with the fingers at the preset.
+   or the table, no finger inside the palm or another finger (the rig's capsules), the free
+   fingers near the mode's curl preset. It starts from the mode's palm orientation with the
+   fingers at the preset.
 2. **Approach** (frames 0 .. grasp). From a varied start hand H0 (25-40 cm away on the palm's
    far side and above, turned by 15-40 degrees, fingers relaxed), the wrist follows a
    minimum-jerk path (Flash & Hogan 1985) that homes in along the palm's facing direction, the
@@ -24,6 +25,12 @@ Variation between sequences: H0, the contacts' jitter, each stage's duration (wi
 ``GeneratorSettings.timing_jitter``) and the hand's size (the built-in hand's scale, or MANO's
 shape coefficients). Every draw comes from one generator seeded by the spec, and the fits are
 deterministic, so the same spec always gives the same motion.
+
+The sequences of one instance are made together (:func:`generate_sequences`): each fit solves
+them side by side on the fitting's sequence axis, each with its own targets, hand size and
+loss terms, which costs little more than solving one (a small hand's fit is dominated by
+torch's per-operation overhead). Each stage refines the same number of frames in every sequence
+of a category (counted from the goal file's frames before the jitter), so they stack.
 """
 
 from __future__ import annotations
@@ -90,7 +97,9 @@ class GeneratorSettings:
             together, with the smoothness terms).
         tracking_steps: Adam steps per refined frame when the grip is first followed frame by
             frame through the manipulation.
-        stride: refine every ``stride``-th frame; the corrections in between are interpolated.
+        stride: refine about every ``stride``-th frame (the count from the goal file's frames,
+            the same for every sequence of a category); the corrections in between follow a
+            cubic spline.
         timing_jitter: each stage lasts its goal file's frames times a factor drawn from
             [1 - jitter, 1 + jitter].
         hand_scale_jitter: the built-in hand's shape coefficient is drawn from

@@ -177,13 +177,40 @@ def _generator_document(params: DatasetParameters, modes_folder: str | None) -> 
     }
 
 
-def _instance_seeds(params: DatasetParameters, category: str) -> dict[str, list[int]]:
-    """Disjoint instance seeds for each split (train instances are never test instances)."""
+def _instance_seeds(
+    params: DatasetParameters, category: str, modes_folder: str | None
+) -> dict[str, list[int]]:
+    """Disjoint instance seeds for each split (train instances are never test instances).
+
+    Seeds are drawn in a fixed order and an instance on which some grasp mode's templates do
+    not land (a kettle whose handle bends away from where a hook would take it) is passed over,
+    so every sequence of the plan can be made.
+    """
+    from cams.dataset.grasp_modes import instantiate, load_grasp_modes
+    from cams.objects.generators import generate
+
     rng = np.random.default_rng(
         np.random.SeedSequence([params.seed, zlib.crc32(category.encode())])
     )
     count = params.train_instances + params.test_instances
-    seeds = [int(s) for s in rng.choice(_INSTANCE_SEEDS, size=count, replace=False)]
+    modes = load_grasp_modes(category, modes_folder)
+    drawn = [int(s) for s in rng.choice(_INSTANCE_SEEDS, size=4 * count + 16, replace=False)]
+    seeds: list[int] = []
+    for seed in drawn:
+        if len(seeds) == count:
+            break
+        obj = generate(category, seed)
+        try:
+            for mode in modes:
+                instantiate(mode, obj)
+        except InvalidInputError:
+            continue
+        seeds.append(seed)
+    if len(seeds) < count:
+        raise InvalidInputError(
+            f"the {category} grasp modes land on only {len(seeds)} of {len(drawn)} instances "
+            f"drawn, fewer than the {count} asked for: check the modes' templates"
+        )
     return {"train": seeds[: params.train_instances], "test": seeds[params.train_instances :]}
 
 
@@ -192,6 +219,7 @@ def plan_dataset(params: DatasetParameters, modes_folder: str | None = None) -> 
 
     Per category and split, per instance, ``sequences`` sequences whose modes take turns
     (starting one further with each instance), so each mode gets an equal share of every split.
+    Instances every mode's templates land on (see :func:`_instance_seeds`).
     """
     from cams.dataset.grasp_modes import load_grasp_modes
     from cams.dataset.sequence import SequenceSpec
@@ -200,7 +228,7 @@ def plan_dataset(params: DatasetParameters, modes_folder: str | None = None) -> 
     for category in params.categories:
         names = [m.name for m in load_grasp_modes(category, modes_folder)]
         k = 0  # instances of the category so far, both splits
-        for split, seeds in _instance_seeds(params, category).items():
+        for split, seeds in _instance_seeds(params, category, modes_folder).items():
             for instance in seeds:
                 k += 1
                 for j in range(params.sequences):

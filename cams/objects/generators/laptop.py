@@ -3,9 +3,10 @@
 The base is a slab with rounded corners lying on the table. The lid is a slab whose back edge
 is a half cylinder about the hinge axis and whose front edge is rounded; closed (joint value 0)
 it rests 0.5 mm above the base, its front reaching a few millimetres past the base's (the lip a
-thumb or fingertip lifts it by: a lid flush with the base cannot be got under). Because the hinge axis runs through the middle of the lid's
-thickness and the lid's back is round about it, no lid point ever comes below the lid's closed
-underside for any opening angle in [0, pi]: the lid cannot touch the base.
+thumb or fingertip lifts it by: a lid flush with the base cannot be got under). Because the
+hinge axis runs through the middle of the lid's thickness and the lid's back is round about it,
+no lid point ever comes below the lid's closed underside for any opening angle in [0, pi]: the
+lid cannot touch the base.
 
 Frames: the base frame has its origin at the middle of the base's underside, x along the
 width, y from the front (-) to the back (+), z up. The lid frame sits on the hinge axis; the
