@@ -145,6 +145,11 @@ DATASET_PAD_DEPTH = 0.001
 DATASET_MAX_WRIST_ACCELERATION = 15.0
 #: See DATASET_MAX_WRIST_ACCELERATION (m/s^2).
 DATASET_MAX_JOINT_ACCELERATION = 30.0
+#: A touching pad's facing weighs this many times the fits' pad-normal weight (a finger's back
+#: in a ring: 1), dimensionless. 4 brought the pads of hooks and pinches within 60 degrees of
+#: the surface, where 1 left up to 87 (a pad turned away reaching its point); a tenfold facing
+#: weight on every finger, backs included, made fingers in scissor rings lose their grip.
+DATASET_PAD_FACING = 4.0
 #: Distance of the start hand H0 from the grasp (metres, a range): a reach of 30-50 cm.
 DATASET_REACH = (0.25, 0.40)
 #: How far the start hand is turned from its grasp orientation (degrees, a range).

@@ -49,6 +49,7 @@ from cams import __version__
 from cams.constants import (
     DATASET_APPROACH_BACKOFF,
     DATASET_PAD_DEPTH,
+    DATASET_PAD_FACING,
     DATASET_REACH,
     DATASET_START_TURN,
     FIT_PENETRATION_MARGIN,
@@ -74,7 +75,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a change to the generator changes its output for the same spec.
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 #: The ``method`` the motion files name.
 METHOD = "demonstration"
 #: The hand kinds a spec may name.
@@ -419,12 +420,14 @@ def _finger_thickness(kind: str, mano_dir: str | None) -> np.ndarray:
 
 def _pad_targets(
     targets: ContactTargets, part_poses: np.ndarray, thickness: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per frame (T, 5, 3) pad targets, the directions the pads face against, (T, 5) weights.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame (T, 5, 3) pad targets, the directions the pads face against, (T, 5) weights
+    and (T, 5) weights of the facing.
 
     A pad that touches aims a little inside the surface (``DATASET_PAD_DEPTH``; the
-    penetration term holds it at the surface) and faces against the template's normal; a
-    finger whose back touches has its pad a finger's ``thickness`` (5,) outside, facing away.
+    penetration term holds it at the surface) and faces against the template's normal, with
+    ``DATASET_PAD_FACING`` times the facing weight; a finger whose back touches has its pad a
+    finger's ``thickness`` (5,) outside, facing away.
     """
     from cams.hand.model import FINGERS
 
@@ -432,6 +435,7 @@ def _pad_targets(
     points = np.zeros((frames, 5, 3))
     normals = np.zeros((frames, 5, 3))
     weights = np.zeros((frames, 5))
+    facing_weights = np.zeros((frames, 5))
     for t in range(frames):
         p, n = targets.world(part_poses[t])
         facing = targets.world_facing(part_poses[t])
@@ -442,7 +446,8 @@ def _pad_targets(
             points[t, f] = p[k] + standoff * n[k]
             normals[t, f] = -facing[k] if back else facing[k]
             weights[t, f] = 1.0
-    return points, normals, weights
+            facing_weights[t, f] = 1.0 if back else DATASET_PAD_FACING
+    return points, normals, weights, facing_weights
 
 
 def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -474,7 +479,7 @@ def _keyframe_start(
     )
     preset = _curl_angles(mode.curl)
     start = _Track(rotation[None], np.zeros((1, 3)), preset[None])
-    pads, normals, weights = _pad_targets(item.targets, part_poses[None], item.thickness)
+    pads, normals, weights, facing = _pad_targets(item.targets, part_poses[None], item.thickness)
     touching = weights[0] > 0
     now, now_normals = solver.pad_frames(start, k)
     lift = 0.015 * normals[0, touching]
@@ -494,6 +499,7 @@ def _keyframe_start(
         "pads": pads,
         "pad_weights": weights,
         "pad_normals": normals,
+        "pad_normal_weights": facing,
         "prior_angles": preset[None],
         "prior_weights": prior_weights[None],
         "part_poses": part_poses[None],
@@ -704,16 +710,22 @@ class _Grip:
         parts: (N,) the part each touches.
         points: (N, 3) its pad point, part frame.
         normals: (N, 3) its pad's outward normal, part frame.
+        facing: (N,) the weight of its facing (``DATASET_PAD_FACING`` for a pad, 1 for a
+            finger's back).
     """
 
     fingers: np.ndarray
     parts: np.ndarray
     points: np.ndarray
     normals: np.ndarray
+    facing: np.ndarray
 
-    def targets(self, part_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pad targets (T, 5, 3), surface-normal targets (T, 5, 3) and weights (T, 5) with the
-        parts at ``part_poses`` (T, P, 4, 4): the grip carried along by its parts."""
+    def targets(
+        self, part_poses: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pad targets (T, 5, 3), surface-normal targets (T, 5, 3), weights (T, 5) and facing
+        weights (T, 5) with the parts at ``part_poses`` (T, P, 4, 4): the grip carried along
+        by its parts."""
         frames = len(part_poses)
         poses = part_poses[:, self.parts]
         rotations, shifts = poses[..., :3, :3], poses[..., :3, 3]
@@ -725,7 +737,9 @@ class _Grip:
         # own normal, reversed.
         normals[:, self.fingers] = -np.einsum("tnij,nj->tni", rotations, self.normals)
         weights[:, self.fingers] = 1.0
-        return points, normals, weights
+        facing = np.zeros((frames, 5))
+        facing[:, self.fingers] = self.facing
+        return points, normals, weights, facing
 
 
 def _grip(
@@ -741,7 +755,8 @@ def _grip(
     rotations, shifts = poses[:, :3, :3], poses[:, :3, 3]
     local = np.einsum("nji,nj->ni", rotations, pads[0, fingers] - shifts)
     local_normals = np.einsum("nji,nj->ni", rotations, normals[0, fingers])
-    return _Grip(fingers, targets.parts, local, local_normals)
+    facing = np.array([1.0 if side == "back" else DATASET_PAD_FACING for side in targets.sides])
+    return _Grip(fingers, targets.parts, local, local_normals, facing)
 
 
 @dataclass(frozen=True)
@@ -752,8 +767,8 @@ class _Hold:
         ids: (K,) the refined frames, counted from the grasp.
         carried: the keyframe hand carried by the anchor part, at those frames.
         key: the keyframe.
-        pads, normals, weights: the grip's pad targets (K, 5, 3), the normals the pads face
-            against (K, 5, 3) and their weights (K, 5).
+        pads, normals, weights, facing: the grip's pad targets (K, 5, 3), the normals the
+            pads face against (K, 5, 3), their weights (K, 5) and their facing's (K, 5).
         part_poses: (K, P, 4, 4) the parts' poses.
     """
 
@@ -763,6 +778,7 @@ class _Hold:
     pads: np.ndarray
     normals: np.ndarray
     weights: np.ndarray
+    facing: np.ndarray
     part_poses: np.ndarray
 
     def targets(self, frames: slice) -> dict[str, np.ndarray]:
@@ -772,6 +788,7 @@ class _Hold:
             "pads": self.pads[frames],
             "pad_weights": self.weights[frames],
             "pad_normals": self.normals[frames],
+            "pad_normal_weights": self.facing[frames],
             "part_poses": self.part_poses[frames],
             "prior_angles": np.broadcast_to(self.key.angles[0], (count, 15, 3)),
         }
@@ -848,8 +865,8 @@ def _refine_manipulations(
     for track, key, grip, item, span in zip(carried, keys, grips, batch, spans, strict=True):
         ids = _refine_ids(0, span, count)
         poses = item.poses[item.grasp + ids]
-        pads, normals, weights = grip.targets(poses)
-        holds.append(_Hold(ids, track.frames(ids), key, pads, normals, weights, poses))
+        pads, normals, weights, facing = grip.targets(poses)
+        holds.append(_Hold(ids, track.frames(ids), key, pads, normals, weights, facing, poses))
     subs = _follow(solver, holds, settings.tracking_steps)
     fixed = np.zeros(count, dtype=bool)
     fixed[0] = True  # the keyframe
