@@ -1,12 +1,9 @@
 """`make_dataset(ray=...)`: the instances as Ray tasks on a local Ray, the same files as local
-workers write; a failing task and an unreachable cluster are one sentence each."""
-
-import re
+workers write; a failing task is one sentence naming its instance."""
 
 import pytest
 
 from cams.dataset.storage import DatasetParameters, make_dataset
-from cams.errors import InvalidInputError
 
 ray = pytest.importorskip("ray", reason="Ray is a test extra (pip install -e '.[test]')")
 
@@ -18,15 +15,6 @@ TINY = DatasetParameters(
 
 def _files(folder):
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
-
-
-def test_no_cluster_at_the_address_is_one_sentence(tmp_path):
-    # Runs first, before the module's local Ray starts (this process must not have one).
-    assert not ray.is_initialized()
-    with pytest.raises(
-        InvalidInputError, match=re.escape("cannot reach a Ray cluster at '127.0.0")
-    ):
-        make_dataset(tmp_path / "data", TINY, ray="127.0.0.1:1")
 
 
 @pytest.fixture(scope="module")

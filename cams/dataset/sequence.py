@@ -6,9 +6,8 @@ A sequence is built in three steps, each a fit of :mod:`cams.fitting` where a ha
    (:func:`cams.dataset.grasp_modes.instantiate`, jittered within their regions) and the hand is
    solved onto them at the grasp frame, the end of the approach stage: finger pads on the
    contact points (a hair outside the surface), pads facing the surface, no vertex inside a part
-   or the table, no finger inside the palm or another finger (the rig's capsules), the free
-   fingers near the mode's curl preset. It starts from the mode's palm orientation with the
-   fingers at the preset.
+   or the table, the free fingers near the mode's curl preset. It starts from the mode's palm
+   orientation with the fingers at the preset.
 2. **Approach** (frames 0 .. grasp). From a varied start hand H0 (25-40 cm away on the palm's
    far side and above, turned by 15-40 degrees, fingers relaxed), the wrist follows a
    minimum-jerk path (Flash & Hogan 1985) that homes in along the palm's facing direction, the
@@ -29,7 +28,8 @@ deterministic, so the same spec always gives the same motion.
 The sequences of one instance are made together (:func:`generate_sequences`): each fit solves
 them side by side on the fitting's sequence axis, each with its own targets, hand size and
 loss terms, which costs little more than solving one (a small hand's fit is dominated by
-torch's per-operation overhead). Each stage refines the same number of frames in every sequence
+torch's per-operation overhead); a sequence's bytes then depend on its batch (see
+:func:`generate_sequences`). Each stage refines the same number of frames in every sequence
 of a category (counted from the goal file's frames before the jitter), so they stack.
 """
 
@@ -877,11 +877,11 @@ def _refine_manipulations(
         found["fixed_frames"] = fixed
         for name, value in found.items():
             targets.setdefault(name, []).append(value)
-    weights = FitWeights(
+    fit_weights = FitWeights(
         pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=100.0,
         joint_velocity=20.0, joint_acceleration=50.0,
     )  # fmt: skip
-    refined = solver.fit(subs, targets, weights, settings.manipulation_steps, lr=_REFINE_LR)
+    refined = solver.fit(subs, targets, fit_weights, settings.manipulation_steps, lr=_REFINE_LR)
     return [
         _spread_corrections(track, found, hold.ids, settle=False)
         for track, found, hold in zip(carried, refined, holds, strict=True)
@@ -915,10 +915,11 @@ def generate_sequences(
 ) -> list[GeneratedSequence]:
     """Generate demonstrations of one instance together (see the module docstring).
 
-    Every fit solves the specs side by side; each sequence's loss terms are its own, so what a
-    sequence becomes is a function of its spec alone (to floating-point rounding: the same
-    batch always gives the same bytes, and the dataset always batches an instance's
-    sequences the same way).
+    Every fit solves the specs side by side, each with its own loss terms. The same batch
+    always gives the same bytes; another batch of the same spec gives nearly the same motion,
+    not the same bits (the float32 hand's batched sums round differently, and many Adam steps
+    over a non-smooth penetration term carry that to a few millimetres), so the dataset always
+    makes an instance's sequences as one batch.
 
     Args:
         specs: what to generate: one or more specs of the same category, instance and hand.

@@ -571,6 +571,7 @@ def make_dataset(
         "modes_folder": modes,
         "mano_dir": None if mano_dir is None else os.fspath(mano_dir),
     }
+    outcomes: Sequence[list[dict[str, Any]] | JobError]
     if ray is not None:
         outcomes = _run_on_ray(ray, jobs, folder, finished, **common)
         used = 0
