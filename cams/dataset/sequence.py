@@ -39,7 +39,7 @@ import contextlib
 import functools
 import os
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -418,6 +418,11 @@ def _finger_thickness(kind: str, mano_dir: str | None) -> np.ndarray:
     return np.array(out)
 
 
+def _facing_weight(side: str) -> float:
+    """How much a contact's facing weighs: ``DATASET_PAD_FACING`` for a pad, 1 for a back."""
+    return 1.0 if side == "back" else DATASET_PAD_FACING
+
+
 def _pad_targets(
     targets: ContactTargets, part_poses: np.ndarray, thickness: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -446,7 +451,7 @@ def _pad_targets(
             points[t, f] = p[k] + standoff * n[k]
             normals[t, f] = -facing[k] if back else facing[k]
             weights[t, f] = 1.0
-            facing_weights[t, f] = 1.0 if back else DATASET_PAD_FACING
+            facing_weights[t, f] = _facing_weight(targets.sides[k])
     return points, normals, weights, facing_weights
 
 
@@ -528,13 +533,17 @@ def _gather(
     pairs: Iterator[tuple[_Track, dict[str, np.ndarray]]],
 ) -> tuple[list[_Track], dict[str, list[np.ndarray]]]:
     """Per-sequence (track, targets) pairs as a list of tracks and targets as lists."""
-    tracks: list[_Track] = []
+    tracks, found = zip(*pairs, strict=True)
+    return list(tracks), _collect(found)
+
+
+def _collect(per_sequence: Iterable[dict[str, np.ndarray]]) -> dict[str, list[np.ndarray]]:
+    """Per-sequence targets (name -> array) as one list per name, the form _Solver.fit takes."""
     targets: dict[str, list[np.ndarray]] = {}
-    for track, found in pairs:
-        tracks.append(track)
+    for found in per_sequence:
         for name, value in found.items():
             targets.setdefault(name, []).append(value)
-    return tracks, targets
+    return targets
 
 
 def _random_rotation(rng: np.random.Generator, low: float, high: float) -> np.ndarray:
@@ -755,7 +764,7 @@ def _grip(
     rotations, shifts = poses[:, :3, :3], poses[:, :3, 3]
     local = np.einsum("nji,nj->ni", rotations, pads[0, fingers] - shifts)
     local_normals = np.einsum("nji,nj->ni", rotations, normals[0, fingers])
-    facing = np.array([1.0 if side == "back" else DATASET_PAD_FACING for side in targets.sides])
+    facing = np.array([_facing_weight(side) for side in targets.sides])
     return _Grip(fingers, targets.parts, local, local_normals, facing)
 
 
@@ -827,12 +836,10 @@ def _follow(solver: _Solver, holds: list[_Hold], steps: int) -> list[_Track]:
                     out.angles[n - 1][None],
                 )
             )
-        targets: dict[str, list[np.ndarray]] = {}
-        for hold in holds:
-            found = hold.targets(slice(n, n + 1))
-            found["wrist_reference"] = hold.carried.wrist[n : n + 1]
-            for name, value in found.items():
-                targets.setdefault(name, []).append(value)
+        targets = _collect(
+            {**hold.targets(slice(n, n + 1)), "wrist_reference": hold.carried.wrist[n : n + 1]}
+            for hold in holds
+        )
         for out, found_track in zip(
             outs, solver.fit(starts, targets, weights, steps, lr=_REFINE_LR), strict=True
         ):
@@ -870,13 +877,10 @@ def _refine_manipulations(
     subs = _follow(solver, holds, settings.tracking_steps)
     fixed = np.zeros(count, dtype=bool)
     fixed[0] = True  # the keyframe
-    targets: dict[str, list[np.ndarray]] = {}
-    for hold, sub in zip(holds, subs, strict=True):
-        found = hold.targets(slice(None))
-        found["wrist_reference"] = sub.wrist
-        found["fixed_frames"] = fixed
-        for name, value in found.items():
-            targets.setdefault(name, []).append(value)
+    targets = _collect(
+        {**hold.targets(slice(None)), "wrist_reference": sub.wrist, "fixed_frames": fixed}
+        for hold, sub in zip(holds, subs, strict=True)
+    )
     fit_weights = FitWeights(
         pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=100.0,
         joint_velocity=20.0, joint_acceleration=50.0,

@@ -358,7 +358,7 @@ def _run_on_ray(
                 continue
             for record, data in answer:
                 write_bytes_atomic(folder / record["file"], data)
-                write_json_atomic(_record_path(folder, record["file"][: -len(".npz")]), record)
+                write_json_atomic(_record_path(folder, Path(record["file"]).stem), record)
             outcomes[index] = [record for record, _ in answer]
             finished(label)
     except KeyboardInterrupt:
@@ -584,7 +584,7 @@ def make_dataset(
     for outcome in outcomes:
         if not isinstance(outcome, JobError):
             for record in outcome:
-                done[record["file"][: -len(".npz")]] = record
+                done[Path(record["file"]).stem] = record
                 made += 1
     complete = all(done[spec.name] is not None for spec in specs)
     if complete:

@@ -299,11 +299,10 @@ class _Problem:
         if "prior_angles" not in self.data:
             reference = rig.model.v_template
             self.data["prior_angles"] = relaxed_angles(reference.dtype, reference.device)
-        # The vertices the active terms read. Without penetration: the groups, posed one after
-        # the other (``slices`` index into them). With it, each step poses every vertex without
-        # gradient for the broad phase, then only the groups and the penetration candidates with
-        # it (``losses``): the backward pass of skinning every vertex of every frame was most of
-        # a step's cost, and few vertices are near a surface.
+        # The vertices the active terms read: the groups, posed one after the other (``slices``
+        # index into them). With penetration, each step also poses the candidates of the broad
+        # phase (_candidates), with the groups (``losses``): the backward pass of skinning every
+        # vertex of every frame was most of a step's cost, and few vertices are near a surface.
         self.groups = {
             name: ids
             for name, ids in (("pad", rig.pad_ids), ("segment", rig.segment_ids))

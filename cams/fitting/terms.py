@@ -199,6 +199,13 @@ def box_distances(
         )
 
 
+def _in_part_frame(points: torch.Tensor, frames: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
+    """World points (N, 3), each of frame ``frames`` (N,), in the part's frame: ``R^T (x - t)``
+    with the part's pose (B, 4, 4) in that frame."""
+    rotation, translation = poses[frames, :3, :3], poses[frames, :3, 3]
+    return ((points - translation)[:, :, None] * rotation).sum(1)
+
+
 def distance_bounds(
     vertices: torch.Tensor, meshes: Sequence[Mesh], part_poses: torch.Tensor, reach: float
 ) -> torch.Tensor:
@@ -226,9 +233,7 @@ def distance_bounds(
             ids = torch.nonzero(bounds[part] <= reach).flatten()
             if ids.numel() == 0:
                 continue
-            frame = ids // count
-            rotation, translation = poses[frame, part, :3, :3], poses[frame, part, :3, 3]
-            local = ((flat[ids] - translation)[:, :, None] * rotation).sum(1)
+            local = _in_part_frame(flat[ids], ids // count, poses[:, part])
             found = mesh.signed_distance(local.cpu().double().numpy(), max_distance=reach)
             # Beyond ``reach`` the engine answers +inf outside: reach is the bound there.
             exact = np.minimum(found.distance, reach)
@@ -275,11 +280,8 @@ def penetration_loss(
     for part, (mesh, ids) in enumerate(zip(meshes, candidates, strict=True)):
         if ids.numel() == 0:
             continue
-        frame = ids // count
-        rotation, translation = poses[frame, part, :3, :3], poses[frame, part, :3, 3]
         points = torch.index_select(flat, 0, ids)  # its backward is an index_add, not a sort
-        # World -> part frame, R^T (x - t), per vertex; differentiable in x.
-        local = ((points - translation)[:, :, None] * rotation).sum(1)
+        local = _in_part_frame(points, ids // count, poses[:, part])  # differentiable in x
         distance = signed_distance_torch(mesh, local)
         total = total + torch.relu(margin - distance).square().sum()
     return total
