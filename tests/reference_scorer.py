@@ -10,6 +10,24 @@ from scipy.optimize import nnls
 from scipy.spatial.transform import Rotation
 
 
+def spread_supports(world: np.ndarray, floor: float, distance: float, count: int) -> list[int]:
+    """Farthest-point choice of table vertices, one at a time over plain Python loops."""
+    low = [i for i in range(len(world)) if world[i, 2] < floor + distance]
+    if len(low) <= count:
+        return low
+    centre = world[low, :2].mean(axis=0)
+    first = max(low, key=lambda i: (np.hypot(*(world[i, :2] - centre)), -i))
+    picked = [first]
+    while len(picked) < count:
+
+        def nearest(i):
+            return min(np.hypot(*(world[i, :2] - world[j, :2])) for j in picked)
+
+        rest = [i for i in low if i not in picked]
+        picked.append(max(rest, key=lambda i: (nearest(i), -i)))
+    return sorted(picked)
+
+
 def _closest(mesh: trimesh.Trimesh, points: np.ndarray):
     """Exact closest surface points (every triangle tried) and the face each lies on."""
     triangles = mesh.triangles
@@ -179,13 +197,9 @@ def score(obj, hand, poses, joint_values, joint_names, p):
                 r += 1
         for k in range(len(parts)):
             w = world(k, t)
-            cand = np.flatnonzero(w[:, 2] < floor + p.table_distance)
-            if len(cand):
-                for i in np.sort(
-                    rng.choice(cand, size=min(p.table_samples, len(cand)), replace=False)
-                ):
-                    for f in pyramid(np.array([0.0, 0, -1]), np.array([1.0, 0, 0]), p.friction):
-                        cols.append(column(k, w[i], f))
+            for i in spread_supports(w, floor, p.table_distance, p.table_samples):
+                for f in pyramid(np.array([0.0, 0, -1]), np.array([1.0, 0, 0]), p.friction):
+                    cols.append(column(k, w[i], f))
         for (ti, tj), touches in resting:
             points, normals, thrust = touches[t]
             rest = [n for n, th in enumerate(thrust) if not th]
@@ -234,7 +248,6 @@ def score(obj, hand, poses, joint_values, joint_names, p):
                 continue
             s = np.sign(q[t + 1] - q[t])
             origin, axis = axis_at(joint, t)
-            rng = np.random.default_rng([p.seed, t, 1])
             drive = {}
             for k, sign in ((pa, -s), (ch, s)):
                 w = world(k, t)
@@ -246,12 +259,8 @@ def score(obj, hand, poses, joint_values, joint_names, p):
                         sign * np.cross(found[k][2][t, i] - origin, -found[k][3][t, i]) @ axis
                     )
                 torques.append(sign * np.cross(w.mean(axis=0) - origin, [0, 0, -1.0]) @ axis)
-                cand = np.flatnonzero(w[:, 2] < floor + p.table_distance)
-                if len(cand):
-                    for i in np.sort(
-                        rng.choice(cand, size=min(p.art_table_samples, len(cand)), replace=False)
-                    ):
-                        torques.append(sign * np.cross(w[i] - origin, [0, 0, 1.0]) @ axis)
+                for i in spread_supports(w, floor, p.table_distance, p.art_table_samples):
+                    torques.append(sign * np.cross(w[i] - origin, [0, 0, 1.0]) @ axis)
                 drive[k] = max(torques) / lever
             art_ids.append(t)
             art.append(drive[pa] > p.art_threshold and drive[ch] > p.art_threshold)

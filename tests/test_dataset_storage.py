@@ -71,6 +71,28 @@ def test_the_plan_splits_by_instance_and_balances_the_modes():
     assert {s.instance for s in other} != {s.instance for s in specs}
 
 
+def test_the_plan_passes_over_pliers_that_cannot_lie_open_on_the_table():
+    # Wide open, some pliers tip (the upper half's handle hangs out beyond the lower half);
+    # every planned instance stands in the start state, checked here with all of its table
+    # vertices as supports.
+    from cams.metrics import ScoreParams, score_sequence
+    from cams.objects.examples import example_goal_document
+    from cams.objects.generators import generate
+    from cams.objects.goals import parse_goals
+    from cams.objects.trajectory import object_trajectory
+
+    def stands(seed):
+        obj = generate("pliers", seed)
+        start = object_trajectory(obj, parse_goals(example_goal_document("pliers"), obj))
+        poses = start.part_poses[:1].repeat(5, axis=0)
+        far = [[[10.0, 10.0, 10.0]]] * 5
+        return score_sequence(obj, far, poses, params=ScoreParams(table_samples=10**5)).mov
+
+    planned = {s.instance for s in plan_dataset(DatasetParameters(("pliers",), 8, 2, 2))}
+    assert all(stands(seed) == 1.0 for seed in planned)
+    assert any(stands(seed) == 0.0 for seed in range(8))  # such pliers exist
+
+
 def test_bad_parameters_are_one_sentence():
     with pytest.raises(InvalidInputError, match="unknown category 'chair'"):
         DatasetParameters(("chair",), 1, 1, 1)

@@ -302,3 +302,31 @@ def test_a_lid_lifted_by_the_hand_scores_as_without_part_contacts():
     assert held.mov == 1.0 and held.contact_ratio == 1.0
     loose = score_sequence(obj, np.full((12, 5, 3), 5.0), poses, q, (joint.name,))
     assert loose.mov == 0.0
+
+
+@pytest.mark.parametrize("category", ["pliers", "scissors"])
+def test_a_thin_object_at_rest_passes_wherever_its_whole_footprint_holds_it(category):
+    # The table supports are spread over the footprint: the default 20 decide every frame as
+    # all of the part's table vertices would (a random 20 failed one frame in ten on pliers).
+    everything = ScoreParams(table_samples=100_000)
+    held = 0
+    for seed in range(8):
+        for fraction in (0.0, 1.0):
+            scene = _generated_at_rest(category, seed, fraction, frames=20)
+            ours = score_sequence(*scene).mov_frames
+            np.testing.assert_array_equal(ours, score_sequence(*scene, everything).mov_frames)
+            held += int(ours.all())
+    assert held >= 12  # most stand; wide-open pliers whose upper handle hangs out tip over
+
+
+def test_table_supports_span_the_footprint():
+    from cams.metrics.physics import _table_supports
+
+    rng = np.random.default_rng(0)
+    strip = np.column_stack([rng.uniform(-0.1, 0.1, 500), rng.uniform(-0.005, 0.005, 500)])
+    world = np.column_stack([strip, np.zeros(500)])
+    chosen = _table_supports(world, 0.0, ScoreParams(), 20)
+    assert len(chosen) == 20 and np.all(np.diff(chosen) > 0)
+    # Both ends of the strip are taken, to within a millimetre.
+    assert world[chosen, 0].min() < world[:, 0].min() + 1e-3
+    assert world[chosen, 0].max() > world[:, 0].max() - 1e-3

@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a change to the generator changes its output for the same spec.
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 #: The ``method`` the motion files name.
 METHOD = "demonstration"
 #: The hand kinds a spec may name.

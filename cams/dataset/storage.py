@@ -177,6 +177,21 @@ def _generator_document(params: DatasetParameters, modes_folder: str | None) -> 
     }
 
 
+def _stands_at_start(obj: Any) -> bool:
+    """Whether ``obj`` in its task's start state, the hand away, passes Mov (the scorer's
+    defaults): wide-open pliers whose upper half swings its handle out over the table tip
+    over, and a demonstration on them would fail every frame before the grasp."""
+    from cams.metrics import score_sequence
+    from cams.objects.examples import example_goal_document
+    from cams.objects.goals import parse_goals
+    from cams.objects.trajectory import object_trajectory
+
+    start = object_trajectory(obj, parse_goals(example_goal_document(obj.category), obj))
+    poses = np.repeat(start.part_poses[:1], 8, axis=0)  # six frames scored
+    far = np.full((8, 1, 3), 10.0)  # one hand vertex ten metres away
+    return score_sequence(obj, far, poses).mov == 1.0
+
+
 def _instance_seeds(
     params: DatasetParameters, category: str, modes_folder: str | None
 ) -> dict[str, list[int]]:
@@ -184,7 +199,8 @@ def _instance_seeds(
 
     Seeds are drawn in a fixed order and an instance on which some grasp mode's templates do
     not land (a kettle whose handle bends away from where a hook would take it) is passed over,
-    so every sequence of the plan can be made.
+    so every sequence of the plan can be made; so is one that cannot stand still on the table
+    in the task's start state (:func:`_stands_at_start`).
     """
     from cams.dataset.grasp_modes import instantiate, load_grasp_modes
     from cams.objects.generators import generate
@@ -204,6 +220,8 @@ def _instance_seeds(
             for mode in modes:
                 instantiate(mode, obj)
         except InvalidInputError:
+            continue
+        if not _stands_at_start(obj):
             continue
         seeds.append(seed)
     if len(seeds) < count:

@@ -17,8 +17,9 @@ vertex, centre = vertex mean, ``a`` by central differences) and required torque
 ``I (w+ - w-) fps + w x I w`` (``w+-`` the angular velocities of the next and previous frame
 steps, ``I`` the vertex inertia tensor, ``w`` their mean). Available forces: at each hand contact a
 4-edge friction pyramid ``-n +- mu t1``, ``-n +- mu t2`` (``t1 = unit(n x r)`` for a random
-``r``, ``t2 = n x t1``); at up to ``table_samples`` random part vertices lower than the table
-plus ``table_distance``, the same pyramid about ``+z`` (tangents along x and y); the table is
+``r``, ``t2 = n x t1``); at up to ``table_samples`` part vertices lower than the table plus
+``table_distance`` (spread over the footprint: see **Table supports**), the same pyramid
+about ``+z`` (tangents along x and y); the table is
 z = 0 (CAMS's convention), or the object's lowest point at frame 0 if that is lower — the
 paper takes the lowest point at frame 0 alone, which gives an object held in the air from
 frame 0 a table to stand on; for each revolute joint, at ``hinge_points`` points along the
@@ -51,19 +52,22 @@ with no hand fails.
 ``moving_angle`` to the next frame, in direction ``s = sign(dq)``. About the joint's axis
 (origin ``o``, direction ``a``), each candidate push on a part gives a torque
 ``((c - o) x f) . a``: unit pushes ``f = -n`` at its hand contacts, gravity ``(0, 0, -1)`` at
-its centre, and ``+z`` at up to ``art_table_samples`` of its table vertices. The child's
-drive is ``max(0, max s tau) / l1`` and the parent's ``max(0, max -s tau) / l0``, ``l`` each
-part's mean vertex distance to the axis; the frame passes when both exceed ``art_threshold``.
-Art = passing / moving frames; ``None`` for rigid objects (or when the joint never moves).
+its centre, and ``+z`` at up to ``art_table_samples`` of its table vertices (spread likewise).
+The child's drive is ``max(0, max s tau) / l1`` and the parent's ``max(0, max -s tau) / l0``,
+``l`` each part's mean vertex distance to the axis; the frame passes when both exceed
+``art_threshold``. Art = passing / moving frames; ``None`` for rigid objects (or when the
+joint never moves).
+
+**Table supports.** Of a part's vertices lower than the table plus ``table_distance``, the
+first chosen is the one farthest (in the table's plane) from their centroid, each next the one
+farthest from those chosen, ties to the lower index (farthest-point sampling; no randomness).
 
 **Randomness.** Frame ``t`` draws from ``numpy.random.default_rng([seed, t])``: first one
 normal 3-vector per hand contact (parts in order, vertices in index order) for the tangents,
-then for each part in order the table sample (``choice`` without replacement among its table
-vertices, in index order), then for each revolute joint in order and each ordered pair
+then for each revolute joint in order and each ordered pair
 (parent on child, child on parent) the resting sample (``choice`` among its resting contacts,
 in vertex order), one normal 3-vector per chosen one for the tangents, and the thrust sample
-(``choice`` likewise). Art draws from ``default_rng([seed, t, 1])``: per part in order, its
-table pushes. Same seed, same score.
+(``choice`` likewise). Art draws nothing. Same seed, same score.
 
 **Against the paper's released metric script.** Checked on 50 motions, the scores match the
 script's wherever the script is right. They differ on purpose in these ways:
@@ -87,6 +91,11 @@ script's wherever the script is right. They differ on purpose in these ways:
 6. *Parts resting on each other.* The script has no part-on-part contacts: a closed laptop or
    bucket standing still with no hand passes there only by that float32 round-off; here it
    passes by the contacts between its parts (see **Part-on-part contacts**).
+7. *Table supports.* The script draws its table contacts at random; a thin part resting on the
+   table (an open pair of pliers) then fails whenever the draw misses one end of its footprint
+   (one frame in ten on the built-in pliers). Here they are spread over the footprint (see
+   **Table supports**), and an object at rest passes in every frame where all of its table
+   vertices would hold it.
 """
 
 from __future__ import annotations
@@ -320,8 +329,27 @@ def _table_height(obj: ArticulatedObject, poses: np.ndarray) -> float:
     return min(0.0, float(lowest))
 
 
-def _table_candidates(vertices_world: np.ndarray, floor: float, p: ScoreParams) -> np.ndarray:
-    return np.flatnonzero(vertices_world[:, 2] < floor + p.table_distance)
+def _table_supports(
+    vertices_world: np.ndarray, floor: float, p: ScoreParams, count: int
+) -> np.ndarray:
+    """Up to ``count`` of a part's table vertices, spread over its footprint, in index order.
+
+    Farthest-point choice in the table's plane: the first is the vertex farthest from the
+    candidates' centroid, each next the one farthest from those chosen (ties to the lower
+    index). A random choice can leave the footprint's far ends out and a thin part resting
+    on the table then fails; the spread choice keeps its extent.
+    """
+    candidates = np.flatnonzero(vertices_world[:, 2] < floor + p.table_distance)
+    if len(candidates) <= count:
+        return candidates
+    xy = vertices_world[candidates, :2]
+    gap = np.linalg.norm(xy - xy.mean(axis=0), axis=1)
+    chosen: list[int] = []
+    for _ in range(count):
+        chosen.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(xy - xy[chosen[-1]], axis=1))
+        gap[chosen] = -1.0  # a vertex above one already chosen is not chosen again
+    return candidates[np.sort(chosen)]
 
 
 def score_sequence(
@@ -414,13 +442,8 @@ def _mov(
             start += len(ids)
         for k, part in enumerate(parts):
             world = _world(part.vertices, poses[t, k])
-            candidates = _table_candidates(world, floor, p)
-            if len(candidates):
-                chosen = np.sort(
-                    rng.choice(
-                        candidates, size=min(p.table_samples, len(candidates)), replace=False
-                    )
-                )
+            chosen = _table_supports(world, floor, p, p.table_samples)
+            if len(chosen):
                 up = np.tile([0.0, 0.0, -1.0], (len(chosen), 1))  # outward normal of the bottom
                 edges = friction_pyramid(up, np.tile([1.0, 0.0, 0.0], (len(chosen), 1)), p.friction)
                 columns.append(_wrench_columns(k, len(parts), world[chosen], edges, coms[k]))
@@ -535,7 +558,6 @@ def _art(
     for t in moving:
         direction = np.sign(q[t + 1] - q[t])
         origin, axis = _joint_axis(obj, joint, poses[t, parent])
-        rng = np.random.default_rng([p.seed, int(t), 1])
         drive = {}
         for k, sign in ((parent, -direction), (child, direction)):
             world = _world(obj.parts[k].vertices, poses[t, k])
@@ -544,13 +566,8 @@ def _art(
             _, touch_points, touch_normals = contacts.at(k, int(t))
             points = [touch_points, world.mean(axis=0)[None]]
             forces = [-touch_normals, np.array([[0.0, 0.0, -1.0]])]
-            candidates = _table_candidates(world, floor, p)
-            if len(candidates):
-                chosen = np.sort(
-                    rng.choice(
-                        candidates, size=min(p.art_table_samples, len(candidates)), replace=False
-                    )
-                )
+            chosen = _table_supports(world, floor, p, p.art_table_samples)
+            if len(chosen):
                 points.append(world[chosen])
                 forces.append(np.tile([0.0, 0.0, 1.0], (len(chosen), 1)))
             torque = np.cross(np.concatenate(points) - origin, np.concatenate(forces)) @ axis
