@@ -99,6 +99,8 @@ def _edit(category, change):
             "part 'screen' does not exist",
         ),
         (lambda d: d["modes"][0].update(anchor="screen"), "anchor part 'screen' does not exist"),
+        (lambda d: d["modes"][0].update(ride=1.5), "ride must be a number in [0, 1]"),
+        (lambda d: d["modes"][0].update(ride=True), "ride must be a number in [0, 1]"),
         (
             lambda d: d["modes"][0]["contacts"][0].update(position=[0.5, 1.2, 0.1]),
             "lies outside [0, 1]^3",
@@ -157,3 +159,33 @@ def test_a_template_that_fits_no_surface_is_refused():
     mode = parse_grasp_modes(document, "kettle.json")[0]
     with pytest.raises(InvalidInputError, match="finds no surface"):
         instantiate(mode, generate("kettle", 0))
+
+
+def test_a_mode_rides_only_with_a_joint_its_anchor_is_on():
+    document = _document("kettle")
+    document["modes"][0]["ride"] = 0.5
+    mode = parse_grasp_modes(document, "kettle.json")[0]
+    with pytest.raises(InvalidInputError, match="is not a part of that joint"):
+        instantiate(mode, generate("kettle", 0))
+
+
+def test_riding_half_way_turns_the_wrist_by_half_the_opening():
+    # Scissors: the hand rides half-way between the halves, so from the grasp on its frame
+    # turns about the pivot by half the upper half's turn (an independent check of the
+    # blended joint frame against the parts' own poses).
+    from cams.dataset.sequence import GeneratorSettings, SequenceSpec, _draw, _riding_poses, _rig
+    from cams.rotations import angular_displacement
+
+    obj = generate("scissors", 11)
+    mode = load_grasp_modes("scissors")[0]
+    assert mode.ride == 0.5
+    item = _draw(SequenceSpec("scissors", 11, "train", mode.name, 3), mode, obj,
+                 _rig("builtin", None), GeneratorSettings(), None)  # fmt: skip
+    riding = _riding_poses(obj, item)
+    upper = item.poses[item.grasp :, obj.part_names.index("upper")]
+    half = angular_displacement(riding[:1, :3, :3], riding[:, :3, :3])
+    full = angular_displacement(upper[:1, :3, :3], upper[:, :3, :3])
+    np.testing.assert_allclose(half, 0.5 * full, atol=1e-9)
+    assert np.abs(full).max() > 0.5  # the blades do open
+    # The frame turns about the pivot: its origin stays on the pivot's axis.
+    np.testing.assert_allclose(riding[:, :2, 3], riding[:1, :2, 3].repeat(len(riding), 0))

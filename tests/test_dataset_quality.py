@@ -15,7 +15,7 @@ from cams.objects import CATEGORIES
 MODES = [(c, m.name) for c in sorted(CATEGORIES) for m in load_grasp_modes(c)]
 #: Known defects, each failing its test until fixed (strict: a fix makes the test fail, so the
 #: mark is removed with it). docs/dataset.md says why.
-SLIPS = {("scissors", "rings"): "the grip slips off the rings as the blades open past ~80 %"}
+SLIPS: dict[tuple[str, str], str] = {}
 
 
 @pytest.fixture(scope="module")

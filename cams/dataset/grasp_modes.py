@@ -6,12 +6,16 @@ that touches, at a position in that part's normalised space (NPCS, the per-axis 
 the outward surface normal expected there (in the part's frame), and a region radius (metres)
 within which the contact is jittered from one sequence to the next. It also gives a rough palm
 orientation in the frame of its anchor part (the part the wrist rides with), and a curl preset
-(0 straight .. 1 fully flexed, per finger) for the fingers that touch nothing.
+(0 straight .. 1 fully flexed, per finger) for the fingers that touch nothing. A mode that holds
+both parts of the task's joint (scissors rings, pliers handles) may say how far the wrist turns
+with the other part (``ride``: 0 rides with the anchor alone, 0.5 half-way between the two, as a
+hand opening scissors turns by about half the blades' angle).
 
 A mode file (one per category)::
 
     {"format": "cams-grasp-modes", "version": 1, "category": "laptop",
      "modes": [{"name": "...", "description": "...", "taxonomy": "...", "anchor": "lid",
+                "ride": 0.0,
                 "palm": {"normal": [x, y, z], "fingers": [x, y, z]},
                 "curl": {"thumb": 0.2, "index": 0.3, "middle": 0.35, "ring": 0.45, "little": 0.55},
                 "contacts": [{"finger": "thumb", "part": "lid", "position": [u, v, w],
@@ -68,7 +72,7 @@ GRASP_MODES_FORMAT = "cams-grasp-modes"
 GRASP_MODES_VERSION = 1
 
 _TOP_KEYS = {"format", "version", "category", "modes"}
-_MODE_KEYS = {"name", "description", "taxonomy", "anchor", "palm", "curl", "contacts"}
+_MODE_KEYS = {"name", "description", "taxonomy", "anchor", "ride", "palm", "curl", "contacts"}
 _CONTACT_KEYS = {"finger", "part", "position", "normal", "region", "side"}
 #: Which side of the finger touches: its pad (palmar side) or its back (dorsal side, e.g. a
 #: finger in a scissors ring pushing it open).
@@ -107,6 +111,8 @@ class GraspMode:
         taxonomy: the GRASP taxonomy's name for it (Feix et al. 2016).
         anchor: the part the wrist rides with; ``palm_normal`` and ``palm_fingers`` are in its
             frame.
+        ride: share (0 .. 1) of the task joint's turn, from the anchor toward the joint's other
+            part, that the wrist turns with (0: with the anchor alone).
         palm_normal: (3,) unit direction the palm faces.
         palm_fingers: (3,) unit direction the straight fingers point, at right angles to it.
         curl: (5,) flexion preset per finger (:data:`FINGERS` order), 0 straight .. 1 fully
@@ -123,6 +129,7 @@ class GraspMode:
     palm_fingers: np.ndarray
     curl: np.ndarray
     contacts: tuple[ContactTemplate, ...]
+    ride: float = 0.0
 
     @property
     def fingers(self) -> tuple[str, ...]:
@@ -278,6 +285,9 @@ def _mode(raw: Any, where: str, category: str, parts: tuple[str, ...]) -> GraspM
         raise _fail(
             where, f"anchor part {anchor!r:.40} does not exist; this category has {list(parts)}"
         )
+    ride = raw.get("ride", 0.0)
+    if isinstance(ride, bool) or not isinstance(ride, int | float) or not 0.0 <= ride <= 1.0:
+        raise _fail(where, f"ride must be a number in [0, 1], got {ride!r:.40}")
     palm = raw.get("palm")
     if not isinstance(palm, dict) or set(palm) != {"normal", "fingers"}:
         raise _fail(where, "palm must be an object with 'normal' and 'fingers' directions")
@@ -304,6 +314,7 @@ def _mode(raw: Any, where: str, category: str, parts: tuple[str, ...]) -> GraspM
         palm_fingers=palm_fingers,
         curl=_curl(raw.get("curl"), where),
         contacts=contacts,
+        ride=float(ride),
     )
 
 
@@ -417,13 +428,19 @@ def instantiate(
     ``GRASP_JITTER_DRAWS`` times, and then the template's own position is taken.
 
     Raises:
-        InvalidInputError: ``obj`` is not of the mode's category, or a template finds no face
+        InvalidInputError: ``obj`` is not of the mode's category, a template finds no face
             with a fitting normal within ``GRASP_TEMPLATE_MAX_OFFSET`` (the template does not
-            fit this instance).
+            fit this instance), or the mode rides with a joint its anchor is not part of.
     """
     if obj.category != mode.category:
         raise InvalidInputError(
             f"grasp mode {mode.name!r} is for a {mode.category}, not a {obj.category}"
+        )
+    joints = obj.revolute_joints
+    if mode.ride > 0 and not (joints and mode.anchor in (joints[0].parent, joints[0].child)):
+        raise InvalidInputError(
+            f"grasp mode {mode.name!r} rides with the task's joint, but its anchor "
+            f"{mode.anchor!r} is not a part of that joint"
         )
     names = obj.part_names
     parts = np.array([names.index(c.part) for c in mode.contacts], dtype=np.int64)

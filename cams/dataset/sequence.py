@@ -702,6 +702,28 @@ def _refine_approaches(
     ]
 
 
+def _riding_poses(obj: ArticulatedObject, item: _Sequence) -> np.ndarray:
+    """(T - grasp, 4, 4) world pose of the frame the wrist rides with, from the grasp on.
+
+    The anchor part's pose; with a mode's ``ride`` share ``s``, the frame the task joint's
+    child would have at the joint value turned ``s`` of the way from the anchor toward the
+    other part (relative to the grasp), on the parent's pose of each frame.
+    """
+    poses = item.poses[item.grasp :]
+    if item.mode.ride == 0:
+        return poses[:, item.anchor]
+    joint = obj.revolute_joints[0]
+    names = obj.part_names
+    values = item.trajectory.joint_values[
+        item.grasp :, item.trajectory.joint_names.index(joint.name)
+    ]
+    # From the parent the share is s of the turn; from the child, the rest of it.
+    share = item.mode.ride if item.mode.anchor == joint.parent else 1.0 - item.mode.ride
+    blended = values[0] + share * (values - values[0])
+    parent = poses[:, names.index(joint.parent)]
+    return np.stack([pose @ joint.transform(q) for pose, q in zip(parent, blended, strict=True)])
+
+
 def _carry(key: _Track, motion: np.ndarray) -> _Track:
     """The keyframe hand moved by per-frame rigid motions (T, 4, 4) of its anchor part."""
     rotation = motion[:, :3, :3] @ key.rotation[0]
@@ -1046,11 +1068,8 @@ def _generate(
     approaches = _refine_approaches(solver, plans, batch, settings.approach_steps, approach_count)
     carried, grips = [], []
     for k, (item, key) in enumerate(zip(batch, keys, strict=True)):
-        # The anchor part's motion from the grasp frame on: world_t @ world_grasp^-1.
-        grasp_pose = item.poses[item.grasp, item.anchor]
-        carried.append(
-            _carry(key, item.poses[item.grasp :, item.anchor] @ np.linalg.inv(grasp_pose))
-        )
+        riding = _riding_poses(obj, item)
+        carried.append(_carry(key, riding @ np.linalg.inv(riding[0])))
         grips.append(_grip(solver, key, k, item.targets, item.poses[item.grasp]))
     manipulations = _refine_manipulations(
         solver, carried, keys, grips, batch, settings, manipulation_count
