@@ -512,6 +512,14 @@ def _keyframe_start(
     return start, targets
 
 
+#: Weight of the hand's own capsules kept apart in the keyframe and manipulation fits
+#: (cams.fitting's self-penetration term): at 1e6 a thumb tip no longer sinks 5-13 mm into
+#: the index or the palm of a wrap or an edge lift (0-2 mm by cams.dataset.quality), and the
+#: sample's Pen / Mov / Art are unchanged. The approach (an open hand) and the frame-by-frame
+#: tracking (the refinement after it applies the term) do without it.
+_SELF_PENETRATION = 1e6
+
+
 def _solve_keyframes(
     solver: _Solver, batch: list[_Sequence], which: list[int], steps: int
 ) -> list[_Track]:
@@ -525,7 +533,7 @@ def _solve_keyframes(
     )
     free = FitWeights(pad=1e5, pad_normal=5.0, pose_prior=0.2)
     reached = solver.fit(starts, targets, free, steps // 2, which=which)
-    held = replace(free, penetration=3e4)
+    held = replace(free, penetration=3e4, self_penetration=_SELF_PENETRATION)
     return solver.fit(reached, targets, held, steps - steps // 2, which=which)
 
 
@@ -905,7 +913,7 @@ def _refine_manipulations(
     )
     fit_weights = FitWeights(
         pad=1e5, pad_normal=5.0, penetration=3e4, pose_prior=0.2, wrist_anchor=100.0,
-        joint_velocity=20.0, joint_acceleration=50.0,
+        joint_velocity=20.0, joint_acceleration=50.0, self_penetration=_SELF_PENETRATION,
     )  # fmt: skip
     refined = solver.fit(subs, targets, fit_weights, settings.manipulation_steps, lr=_REFINE_LR)
     return [
