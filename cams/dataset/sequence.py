@@ -775,7 +775,10 @@ class _Grip:
         # The pad term turns a pad's normal against its target: the target is the pad's
         # own normal, reversed.
         normals[:, self.fingers] = -np.einsum("tnij,nj->tni", rotations, self.normals)
-        weights[:, self.fingers] = 1.0
+        # Each touched part's grip weighs the same in all: four fingers on one handle do not
+        # drag the thumb off the other (mean weight 1).
+        _, index, counts = np.unique(self.parts, return_inverse=True, return_counts=True)
+        weights[:, self.fingers] = len(self.parts) / (len(counts) * counts[index])
         facing = np.zeros((frames, 5))
         facing[:, self.fingers] = self.facing
         return points, normals, weights, facing
