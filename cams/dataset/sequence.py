@@ -16,9 +16,10 @@ A sequence is built in three steps, each a fit of :mod:`cams.fitting` where a ha
    half is refined: penetration pushed out, close to the plan, smooth.
 3. **Manipulation** (grasp .. last frame). The object follows
    :func:`cams.objects.object_trajectory`; the hand rides with the mode's anchor part (the
-   keyframe hand moved by the part's motion), then a fit per frame keeps every finger's pad on
-   its contact point as the parts move (contacts on other parts included), pushes penetration
-   out and keeps joints and wrist smooth.
+   keyframe hand moved by the part's motion, or by a share of the task joint's turn: the mode's
+   ``ride``, :func:`_riding_poses`), then a fit per frame keeps every finger's pad on its contact
+   point as the parts move (contacts on other parts included, each touched part's grip weighing
+   the same), pushes penetration out and keeps joints and wrist smooth.
 
 Variation between sequences: H0, the contacts' jitter, each stage's duration (within
 ``GeneratorSettings.timing_jitter``) and the hand's size (the built-in hand's scale, or MANO's
@@ -733,7 +734,7 @@ def _riding_poses(obj: ArticulatedObject, item: _Sequence) -> np.ndarray:
 
 
 def _carry(key: _Track, motion: np.ndarray) -> _Track:
-    """The keyframe hand moved by per-frame rigid motions (T, 4, 4) of its anchor part."""
+    """The keyframe hand moved by per-frame rigid motions (T, 4, 4) of the frame it rides with."""
     rotation = motion[:, :3, :3] @ key.rotation[0]
     wrist = np.einsum("tij,j->ti", motion[:, :3, :3], key.wrist[0]) + motion[:, :3, 3]
     angles = np.broadcast_to(key.angles[0], (len(motion), 15, 3)).copy()
@@ -807,7 +808,7 @@ class _Hold:
 
     Attributes:
         ids: (K,) the refined frames, counted from the grasp.
-        carried: the keyframe hand carried by the anchor part, at those frames.
+        carried: the keyframe hand carried by the frame it rides with, at those frames.
         key: the keyframe.
         pads, normals, weights, facing: the grip's pad targets (K, 5, 3), the normals the
             pads face against (K, 5, 3), their weights (K, 5) and their facing's (K, 5).

@@ -226,8 +226,9 @@ def _instance_seeds(
         seeds.append(seed)
     if len(seeds) < count:
         raise InvalidInputError(
-            f"the {category} grasp modes land on only {len(seeds)} of {len(drawn)} instances "
-            f"drawn, fewer than the {count} asked for: check the modes' templates"
+            f"the {category} grasp modes land on (and stand in the start state) only "
+            f"{len(seeds)} of {len(drawn)} instances drawn, fewer than the {count} asked for: "
+            "check the modes' templates"
         )
     return {"train": seeds[: params.train_instances], "test": seeds[params.train_instances :]}
 
@@ -237,7 +238,8 @@ def plan_dataset(params: DatasetParameters, modes_folder: str | None = None) -> 
 
     Per category and split, per instance, ``sequences`` sequences whose modes take turns
     (starting one further with each instance), so each mode gets an equal share of every split.
-    Instances every mode's templates land on (see :func:`_instance_seeds`).
+    Instances every mode's templates land on and that stand in the start state (see
+    :func:`_instance_seeds`).
     """
     from cams.dataset.grasp_modes import load_grasp_modes
     from cams.dataset.sequence import SequenceSpec
