@@ -190,3 +190,17 @@ MOV_PART_CONTACT_SAMPLES = 20
 #: open lid up). Measured on the generators (laptop, bucket, pliers, scissors, seeds 0-4):
 #: resting contacts lie at 0.97-3.2 of it, an open joint's knuckle contacts at 0.04-0.46.
 PART_CONTACT_AXIS_CLEARANCE = 0.5
+
+# The CAMS representation (cams.representation), the paper's and its released code's values.
+#: A finger's tip segment within this of a part touches it: it has a contact target there, and
+#: its contact flag f_c is set (metres).
+REPRESENTATION_CONTACT_DISTANCE = 0.01
+#: A finger's tip segment within this of a part is near it: its near flag f_n is set (metres).
+REPRESENTATION_NEAR_DISTANCE = 0.10
+#: Spread of the weights of the tip segment's closest surface points when a contact target is
+#: placed (metres): the points within a few millimetres of the closest one decide it.
+REPRESENTATION_TARGET_SPREAD = 0.002
+#: Finger-embedding samples per stage and part, at evenly spaced and at random normalised times.
+REPRESENTATION_TIME_SAMPLES = 10
+#: Surface points (with normals) per part in the planner's condition.
+REPRESENTATION_SURFACE_POINTS = 2000

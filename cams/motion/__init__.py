@@ -10,6 +10,7 @@ from cams.motion.format import (
     Motion,
     hand_vertices,
     load_motion,
+    posed_hand,
     save_motion,
 )
 
@@ -22,5 +23,6 @@ __all__ = [
     "Motion",
     "hand_vertices",
     "load_motion",
+    "posed_hand",
     "save_motion",
 ]

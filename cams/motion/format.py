@@ -75,6 +75,7 @@ __all__ = [
     "Motion",
     "hand_vertices",
     "load_motion",
+    "posed_hand",
     "save_motion",
 ]
 
@@ -561,6 +562,14 @@ def hand_vertices(motion: Motion, mano_dir: str | os.PathLike[str] | None = None
         MotionFileError: ``hand_shape`` does not fit the hand model.
         FileNotFoundError: the motion names MANO and no MANO file is found.
     """
+    return posed_hand(motion, mano_dir)[0]
+
+
+def posed_hand(
+    motion: Motion, mano_dir: str | os.PathLike[str] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, V, 3) world hand vertices and (T, 21, 3) world joints (``JOINT_NAMES_21`` order) of a
+    motion, float64, posed by the hand model it names (raises as :func:`hand_vertices`)."""
     import torch
 
     from cams.hand import create_hand_model
@@ -575,10 +584,11 @@ def hand_vertices(motion: Motion, mano_dir: str | os.PathLike[str] | None = None
         )
     shape = torch.as_tensor(motion.hand.shape, dtype=torch.float64)[None]
     pose, wrist = torch.as_tensor(motion.hand_pose), torch.as_tensor(motion.wrist)
-    chunks = []
+    vertices, joints = [], []
     with torch.no_grad():
         for start in range(0, motion.frames, _HAND_CHUNK_FRAMES):
             stop = min(start + _HAND_CHUNK_FRAMES, motion.frames)
             out = hand(pose[start:stop], wrist[start:stop], shape.expand(stop - start, -1))
-            chunks.append(out.vertices.numpy())
-    return np.concatenate(chunks)
+            vertices.append(out.vertices.numpy())
+            joints.append(out.joints.numpy())
+    return np.concatenate(vertices), np.concatenate(joints)

@@ -1,0 +1,343 @@
+"""Motion files -> one training file (npz, no pickle): the representation of every sequence.
+
+The file holds, for N sequences of one category with S stages and P parts (shapes below), the
+arrays of :class:`~cams.representation.sequence.SequenceRepresentation` stacked on a first
+axis, the condition's surface points once per instance, and ``manifest`` (UTF-8 JSON as a
+uint8 array): the format, the category, stage and part names, the parameters, the files used
+(with their dataset split and grasp mode when a dataset's ``manifest.json`` names them) and
+those skipped, with why.
+
+=================  ===========================  ==========================================
+array              shape                        what
+=================  ===========================  ==========================================
+targets            (N, S + 1, P, 5, 7)          flag, NPCS position, normal per transition
+target_positions   (N, S + 1, P, 5, 3)          the targets in the part frames (metres)
+even_times         (L,)                         evenly spaced normalised sample times
+random_times       (N, S, L)                    random normalised sample times
+even_start, ...    (N, S, P, L, 5, 15)          embeddings (even/random x start/end)
+even_contact, ...  (N, S, P, L, 5)              flags f_c, f_n (even/random)
+goals              (N, S + 1, P, 9)             part poses at the transitions (6D + t)
+start_hand         (N, 54)                      H0 (6D rotation, wrist, finger pose)
+hand_shape         (N, B)                       the hand's shape coefficients
+stage_frames       (N, S)                       frames per stage
+instance           (N,)                         row of ``points`` / ``npcs_*`` it shows
+points             (I, P, M, 6)                 surface points (NPCS) and normals
+npcs_lower/upper   (I, P, 3)                    each part's normalisation (metres)
+=================  ===========================  ==========================================
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cams import __version__
+from cams.constants import (
+    REPRESENTATION_CONTACT_DISTANCE,
+    REPRESENTATION_NEAR_DISTANCE,
+    REPRESENTATION_SURFACE_POINTS,
+    REPRESENTATION_TARGET_SPREAD,
+    REPRESENTATION_TIME_SAMPLES,
+)
+from cams.errors import InvalidInputError, MotionFileError
+
+__all__ = [
+    "PREPROCESS_FORMAT",
+    "PREPROCESS_VERSION",
+    "Found",
+    "describe",
+    "find_motions",
+    "preprocess",
+    "read_training_file",
+]
+
+PREPROCESS_FORMAT = "cams-representation"
+PREPROCESS_VERSION = 1
+
+#: Arrays of one sequence, stacked over the file's sequences.
+_PER_SEQUENCE = (
+    "targets", "target_positions", "random_times", "even_start", "even_end", "random_start",
+    "random_end", "even_contact", "even_near", "random_contact", "random_near", "goals",
+    "start_hand", "hand_shape", "stage_frames",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Found:
+    """What a folder (or list of files) holds: motion files and what a dataset says of them.
+
+    Attributes:
+        files: the motion files, sorted.
+        labels: per file name, what a dataset's ``manifest.json`` records (split, mode,
+            instance), where one does.
+    """
+
+    files: tuple[Path, ...]
+    labels: dict[str, dict[str, Any]]
+
+
+def find_motions(paths: Sequence[str | os.PathLike[str]]) -> Found:
+    """The motion files (``*.npz``) among ``paths`` (files, or folders searched at their top
+    level), and the labels of any built-in dataset's manifest beside them.
+
+    Raises:
+        InvalidInputError: a path that does not exist, or no motion file at all.
+    """
+    files: set[Path] = set()
+    labels: dict[str, dict[str, Any]] = {}
+    for given in paths:
+        path = Path(given)
+        if path.is_dir():
+            files.update(p for p in path.glob("*.npz") if p.is_file())
+            manifest = path / "manifest.json"
+            if manifest.is_file():
+                labels.update(_dataset_labels(manifest))
+        elif path.is_file():
+            files.add(path)
+        else:
+            raise InvalidInputError(f"{str(path)!r} does not exist")
+    if not files:
+        shown = ", ".join(repr(str(p)) for p in paths)
+        raise InvalidInputError(f"no motion files (*.npz) in {shown}")
+    return Found(tuple(sorted(files)), labels)
+
+
+def _dataset_labels(manifest: Path) -> dict[str, dict[str, Any]]:
+    """File name -> split, mode and instance, from a built-in dataset's manifest (none if the
+    file is not one)."""
+    try:
+        document = json.loads(manifest.read_text(encoding="utf-8"))
+        records = document["sequences"]
+        return {
+            r["file"]: {"split": r["split"], "mode": r["mode"], "instance": r["instance"]}
+            for r in records
+        }
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def _sequence_seed(seed: int, name: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
+
+
+def _represent_file(path: Path, seed: int, mano_dir: str | None) -> dict[str, Any]:
+    """One file's arrays and facts (the worker job); a bad file answers why, not arrays."""
+    from cams.motion import load_motion
+    from cams.representation.sequence import represent_motion
+
+    try:
+        motion = load_motion(path)
+        rep = represent_motion(motion, _sequence_seed(seed, path.name), mano_dir=mano_dir)
+    except (MotionFileError, FileNotFoundError, OSError) as err:
+        return {"file": path.name, "skipped": str(err)}
+    obj = motion.object
+    arrays = {
+        "targets": rep.targets.packed(),
+        "target_positions": rep.targets.positions,
+        "random_times": rep.random_times,
+        "even_start": rep.even_start,
+        "even_end": rep.even_end,
+        "random_start": rep.random_start,
+        "random_end": rep.random_end,
+        "even_contact": rep.even_contact,
+        "even_near": rep.even_near,
+        "random_contact": rep.random_contact,
+        "random_near": rep.random_near,
+        "goals": rep.goals,
+        "start_hand": rep.start_hand,
+        "hand_shape": motion.hand.shape,
+        "stage_frames": rep.stage_frames,
+    }
+    return {
+        "file": path.name,
+        "category": obj.category,
+        "hand": f"{motion.hand.model} {motion.hand.side}",
+        "stages": list(motion.stage_names),
+        "parts": obj.part_names,
+        # The instance, by its geometry: sequences of one shape share their surface points.
+        "shape_key": zlib.crc32(
+            b"".join(p.vertices.tobytes() + p.faces.tobytes() for p in obj.parts)
+        ),
+        "object": obj,
+        "arrays": arrays,
+    }
+
+
+def _headers(found: Found) -> tuple[list[tuple[Path, dict[str, Any]]], list[dict[str, str]]]:
+    """Each readable file's category, hand and stage layout; the unreadable ones, with why."""
+    from cams.motion import load_motion
+
+    readable, unreadable = [], []
+    for path in found.files:
+        try:
+            motion = load_motion(path)
+        except (MotionFileError, OSError) as err:
+            unreadable.append({"file": path.name, "reason": str(err)})
+            continue
+        header = {
+            "category": motion.object.category,
+            "hand": f"{motion.hand.model} {motion.hand.side}",
+            "stages": list(motion.stage_names),
+        }
+        readable.append((path, header))
+    return readable, unreadable
+
+
+def describe(found: Found) -> dict[str, Any]:
+    """What :func:`preprocess` would find: the number of files, the sequences per (category,
+    hand, stages), the unreadable files with why."""
+    readable, unreadable = _headers(found)
+    groups: dict[str, int] = {}
+    for _, header in readable:
+        key = f"{header['category']} | {header['hand']} | {' > '.join(header['stages'])}"
+        groups[key] = groups.get(key, 0) + 1
+    return {"files": len(found.files), "groups": groups, "unreadable": unreadable}
+
+
+def preprocess(
+    found: Found,
+    out: str | os.PathLike[str],
+    seed: int = 0,
+    workers: int | None = None,
+    mano_dir: str | os.PathLike[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Represent every motion of ``found`` and write the training file ``out`` (atomically).
+
+    Files that cannot be read or posed are skipped and recorded. The rest must share one
+    category, hand model and stage layout, and their hand model must be at hand.
+
+    Returns:
+        the manifest written.
+
+    Raises:
+        InvalidInputError: mixed categories, hands or stage layouts, an unavailable hand
+            model, or no usable file.
+        OutputFileError: ``out`` cannot be written.
+    """
+    import functools
+
+    from cams.io.atomic import atomic_write
+    from cams.jobs import run_jobs
+    from cams.representation.sequence import surface_condition
+
+    readable, skipped = _headers(found)
+    if not readable:
+        reasons = "; ".join(f"{s['file']}: {s['reason']}" for s in skipped[:3])
+        raise InvalidInputError(f"no motion file could be read ({reasons})")
+    _check_alike([header for _, header in readable])
+    where = None if mano_dir is None else os.fspath(mano_dir)
+    _check_hand(readable[0][1]["hand"], where)
+    files = [path for path, _ in readable]
+    job = functools.partial(_represent_file, seed=seed, mano_dir=where)
+    results = run_jobs(job, files, workers, progress, label=lambda p: p.name)
+    used = []
+    for path, outcome in zip(files, results.outcomes, strict=True):
+        if not isinstance(outcome, dict):  # a job that raised: say why, go on
+            skipped.append({"file": path.name, "reason": str(outcome.message)})
+        elif "skipped" in outcome:
+            skipped.append({"file": path.name, "reason": outcome["skipped"]})
+        else:
+            used.append(outcome)
+    if not used:
+        reasons = "; ".join(f"{s['file']}: {s['reason']}" for s in skipped[:3])
+        raise InvalidInputError(f"no motion could be represented ({reasons})")
+    shapes: dict[int, int] = {}
+    for item in used:
+        shapes.setdefault(item["shape_key"], len(shapes))
+    objects = {item["shape_key"]: item["object"] for item in used}
+    points = np.stack(
+        [
+            surface_condition(objects[key], _sequence_seed(seed, f"instance {row}"))
+            for key, row in shapes.items()
+        ]
+    )
+    arrays: dict[str, np.ndarray] = {
+        name: np.stack([item["arrays"][name] for item in used]) for name in _PER_SEQUENCE
+    }
+    arrays["even_times"] = np.linspace(0.0, 1.0, REPRESENTATION_TIME_SAMPLES)
+    arrays["instance"] = np.array([shapes[item["shape_key"]] for item in used])
+    arrays["points"] = points.astype(np.float32)
+    arrays["npcs_lower"] = np.stack(
+        [np.stack([p.normalization.lower for p in objects[k].parts]) for k in shapes]
+    )
+    arrays["npcs_upper"] = np.stack(
+        [np.stack([p.normalization.upper for p in objects[k].parts]) for k in shapes]
+    )
+    first = used[0]
+    manifest = {
+        "format": PREPROCESS_FORMAT,
+        "version": PREPROCESS_VERSION,
+        "cams_version": __version__,
+        "category": first["category"],
+        "hand": first["hand"],
+        "stages": first["stages"],
+        "parts": first["parts"],
+        "parameters": {
+            "seed": seed,
+            "time_samples": REPRESENTATION_TIME_SAMPLES,
+            "surface_points": REPRESENTATION_SURFACE_POINTS,
+            "contact_distance": REPRESENTATION_CONTACT_DISTANCE,
+            "near_distance": REPRESENTATION_NEAR_DISTANCE,
+            "target_spread": REPRESENTATION_TARGET_SPREAD,
+        },
+        "sequences": [
+            {"file": item["file"], **found.labels.get(item["file"], {})} for item in used
+        ],
+        "skipped": skipped,
+    }
+    arrays["manifest"] = np.frombuffer(json.dumps(manifest, indent=1).encode(), dtype=np.uint8)
+    with atomic_write(out) as f:
+        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+    return manifest
+
+
+def _check_alike(headers: list[dict[str, Any]]) -> None:
+    """One category, one hand, one stage layout: the planner learns one of each at a time."""
+    for key, what in (("category", "categories"), ("hand", "hands"), ("stages", "stage layouts")):
+        values = sorted({json.dumps(header[key]) for header in headers})
+        if len(values) > 1:
+            shown = " and ".join(values[:3])
+            raise InvalidInputError(
+                f"the motion files mix {what} ({shown}); preprocess one kind at a time"
+            )
+
+
+def _check_hand(hand: str, mano_dir: str | None) -> None:
+    """The hand model the motions name can be loaded (MANO is the user's own file)."""
+    from cams.hand import create_hand_model
+
+    kind, side = hand.split()
+    try:
+        create_hand_model(kind, side, mano_dir)
+    except FileNotFoundError as err:
+        raise InvalidInputError(
+            f"the motions use the {kind} hand, which is not available here ({err}); "
+            "give --mano-dir or set CAMS_MANO_DIR"
+        ) from None
+
+
+def read_training_file(
+    path: str | os.PathLike[str],
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays and the manifest of a file :func:`preprocess` wrote (no pickle is read).
+
+    Raises:
+        InvalidInputError: the file is not such a file.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+        manifest = json.loads(arrays.pop("manifest").tobytes().decode())
+    except (OSError, ValueError, KeyError, zlib.error) as err:
+        raise InvalidInputError(f"{os.fspath(path)!r} is not a CAMS training file: {err}") from None
+    if manifest.get("format") != PREPROCESS_FORMAT:
+        raise InvalidInputError(f"{os.fspath(path)!r} is not a CAMS training file")
+    return arrays, manifest

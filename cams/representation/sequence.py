@@ -1,0 +1,166 @@
+"""One demonstration as the planner's training sample: targets, embeddings, flags, condition.
+
+The condition inputs: per part, ``REPRESENTATION_SURFACE_POINTS`` surface points with normals
+in its normalised space, drawn uniformly by area (any mesh with one proper triangle works);
+the goal sequence, each part's pose at each transition relative to the first part's pose in
+the first frame (6D rotation: the first two columns, then the translation); the start hand
+H0 in that same frame (6D global rotation, wrist position, 45 finger axis-angles).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from cams.constants import REPRESENTATION_SURFACE_POINTS, REPRESENTATION_TIME_SAMPLES
+from cams.motion import Motion, posed_hand
+from cams.objects.model import ArticulatedObject
+from cams.representation.encode import (
+    ContactTargets,
+    contact_targets,
+    finger_embeddings,
+    flags_of,
+    sample_stage,
+    tip_distances,
+)
+from cams.rotations import axis_angle_to_matrix, matrix_to_rotation_6d
+
+__all__ = ["Seed", "SequenceRepresentation", "represent_motion", "surface_condition"]
+
+#: What seeds a draw: an int, a numpy SeedSequence or a Generator (used as it is).
+Seed = int | np.random.SeedSequence | np.random.Generator
+
+
+@dataclass(frozen=True)
+class SequenceRepresentation:
+    """The CAMS representation of one motion (S stages, P parts, L samples per stage).
+
+    Attributes:
+        targets: the contact targets at the S + 1 transitions.
+        even_times: (L,) the evenly spaced normalised times of the samples.
+        random_times: (S, L) the random normalised times (the seed's), per stage.
+        even_start, even_end: (S, P, L, 5, 15) embeddings at ``even_times`` relative to the
+            stage's start and end targets.
+        random_start, random_end: (S, P, L, 5, 15) the same at ``random_times``.
+        even_contact, even_near, random_contact, random_near: (S, P, L, 5) flags f_c, f_n.
+        goals: (S + 1, P, 9) each part's pose at each transition in the first part's start
+            frame: 6D rotation, translation.
+        start_hand: (54,) H0 in that frame: 6D global rotation, wrist (3), finger pose (45).
+        stage_frames: (S,) frames per stage.
+    """
+
+    targets: ContactTargets
+    even_times: np.ndarray
+    random_times: np.ndarray
+    even_start: np.ndarray
+    even_end: np.ndarray
+    random_start: np.ndarray
+    random_end: np.ndarray
+    even_contact: np.ndarray
+    even_near: np.ndarray
+    random_contact: np.ndarray
+    random_near: np.ndarray
+    goals: np.ndarray
+    start_hand: np.ndarray
+    stage_frames: np.ndarray
+
+
+@functools.cache
+def _tip_segments(kind: str, side: str, mano_dir: str | None) -> tuple[np.ndarray, ...]:
+    from cams.hand import create_hand_model
+    from cams.hand.model import FINGERS
+
+    hand = create_hand_model(kind, side, mano_dir)
+    return tuple(hand.tip_segment_vertices(f).numpy() for f in FINGERS)
+
+
+def surface_condition(
+    obj: ArticulatedObject,
+    seed: Seed,
+    count: int = REPRESENTATION_SURFACE_POINTS,
+) -> np.ndarray:
+    """(P, count, 6) per part: surface points in its normalised space and their unit normals
+    (part frame), drawn uniformly by area with ``seed``."""
+    from cams.geometry import sample_surface
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for part in obj.parts:
+        drawn = sample_surface(part.vertices, part.faces, count, rng)
+        out.append(np.concatenate([part.normalization.normalize(drawn.points), drawn.normals], 1))
+    return np.stack(out)
+
+
+def represent_motion(
+    motion: Motion,
+    seed: Seed,
+    samples: int = REPRESENTATION_TIME_SAMPLES,
+    mano_dir: str | os.PathLike[str] | None = None,
+) -> SequenceRepresentation:
+    """The representation (see :mod:`cams.representation.encode`) of ``motion``; ``seed``
+    draws the random sample times.
+
+    Raises:
+        MotionFileError: the motion's hand shape does not fit its hand model.
+        FileNotFoundError: the motion names MANO and no MANO file is found.
+    """
+    rng = np.random.default_rng(seed)
+    vertices, joints = posed_hand(motion, mano_dir)
+    segments = list(
+        _tip_segments(
+            motion.hand.model, motion.hand.side, None if mano_dir is None else os.fspath(mano_dir)
+        )
+    )
+    obj, poses = motion.object, motion.part_poses
+    bounds = [int(b) for b in motion.stage_boundaries]
+    stages = len(bounds) - 1
+    targets = contact_targets(obj, vertices[bounds], segments, poses[bounds])
+    distances = tip_distances(obj, vertices, segments, poses)
+    even_times = np.linspace(0.0, 1.0, samples)
+    random_times = rng.random((stages, samples))
+    shape = (stages, len(obj.parts), samples, 5)
+    out = {name: np.zeros((*shape, 15)) for name in ("es", "ee", "rs", "re")}
+    flags = {name: np.zeros(shape, dtype=bool) for name in ("ec", "en", "rc", "rn")}
+    for s in range(stages):
+        start, end = bounds[s], bounds[s + 1]
+        frames = slice(start, end + 1)
+        for which, j in (("s", s), ("e", s + 1)):
+            per_frame = finger_embeddings(
+                joints[frames], poses[frames], targets.positions[j], targets.flags[j]
+            )
+            for kind, times in (("e", even_times), ("r", random_times[s])):
+                sampled = sample_stage(per_frame, 0, end - start, times, directions=True)
+                out[kind + which][s] = sampled.transpose(1, 0, 2, 3)
+        for kind, times in (("e", even_times), ("r", random_times[s])):
+            contact, near = flags_of(sample_stage(distances[frames], 0, end - start, times))
+            flags[kind + "c"][s] = contact.transpose(1, 0, 2)
+            flags[kind + "n"][s] = near.transpose(1, 0, 2)
+    first = np.linalg.inv(poses[0, 0])
+    relative = first @ poses[bounds]
+    goals = np.concatenate(
+        [matrix_to_rotation_6d(relative[..., :3, :3]), relative[..., :3, 3]], axis=-1
+    )
+    hand_rotation = first[:3, :3] @ axis_angle_to_matrix(motion.hand_pose[0, :3])
+    wrist = first[:3, :3] @ motion.wrist[0] + first[:3, 3]
+    start_hand = np.concatenate(
+        [matrix_to_rotation_6d(hand_rotation), wrist, motion.hand_pose[0, 3:]]
+    )
+    return SequenceRepresentation(
+        targets=targets,
+        even_times=even_times,
+        random_times=random_times,
+        even_start=out["es"],
+        even_end=out["ee"],
+        random_start=out["rs"],
+        random_end=out["re"],
+        even_contact=flags["ec"],
+        even_near=flags["en"],
+        random_contact=flags["rc"],
+        random_near=flags["rn"],
+        goals=goals,
+        start_hand=start_hand,
+        stage_frames=np.diff(bounds),
+    )
