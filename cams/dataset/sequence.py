@@ -76,7 +76,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a change to the generator changes its output for the same spec.
-GENERATOR_VERSION = 4
+GENERATOR_VERSION = 5
 #: The ``method`` the motion files name.
 METHOD = "demonstration"
 #: The hand kinds a spec may name.
@@ -513,6 +513,10 @@ def _keyframe_start(
     return start, targets
 
 
+#: A pad target that moves more than this (metres) in the hand's frame from one refined frame
+#: to the next is on a part that slides under the hand (the other half of pliers or scissors).
+_SLIDING = 1e-3
+
 #: Weight of the hand's own capsules kept apart in the keyframe and manipulation fits
 #: (cams.fitting's self-penetration term): at 1e6 a thumb tip no longer sinks 5-13 mm into
 #: the index or the palm of a wrap or an edge lift (0-2 mm by cams.dataset.quality), and the
@@ -824,6 +828,18 @@ class _Hold:
     facing: np.ndarray
     part_poses: np.ndarray
 
+    def sliding(self, n: int) -> np.ndarray:
+        """(15,) the joints (MANO order) of fingers whose pad target moved more than
+        ``_SLIDING`` in the carried hand's frame from refined frame ``n - 1`` to ``n``."""
+        from cams.hand.model import FINGERS
+
+        local = [
+            self.carried.rotation[m].T @ (self.pads[m] - self.carried.wrist[m]).T
+            for m in (n - 1, n)
+        ]
+        moved = (np.linalg.norm(local[1] - local[0], axis=0) > _SLIDING) & (self.weights[n] > 0)
+        return np.repeat([moved[FINGERS.index(f)] for f in _MANO_FINGER], 3)
+
     def targets(self, frames: slice) -> dict[str, np.ndarray]:
         """The pad, obstacle and prior targets of the refined frames ``frames``."""
         count = len(self.ids[frames])
@@ -863,11 +879,19 @@ def _follow(solver: _Solver, holds: list[_Hold], steps: int) -> list[_Track]:
             carried = hold.carried
             shift = out.wrist[n - 1] - carried.wrist[n - 1]
             turn = out.rotation[n - 1] @ carried.rotation[n - 1].T
+            # A finger whose part moves in the hand's frame goes on as it moved over the last
+            # step: started where it was, it would trail a fast-moving part by a step (a
+            # scissors ring slipping to its other side). The others start where they were.
+            angles = out.angles[n - 1].copy()
+            if n >= 2:
+                going = hold.sliding(n)
+                angles[going] += angles[going] - out.angles[n - 2][going]
+                angles = np.clip(angles, solver.lower, solver.upper)
             starts.append(
                 _Track(
                     (turn @ carried.rotation[n])[None],
                     (carried.wrist[n] + shift)[None],
-                    out.angles[n - 1][None],
+                    angles[None],
                 )
             )
         targets = _collect(
