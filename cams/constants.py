@@ -204,3 +204,7 @@ REPRESENTATION_TARGET_SPREAD = 0.002
 REPRESENTATION_TIME_SAMPLES = 10
 #: Surface points (with normals) per part in the planner's condition.
 REPRESENTATION_SURFACE_POINTS = 2000
+#: Stages found from an object's motion (cams.representation.stages): a part whose fastest
+#: vertex is slower than this rests (metres per second); an eased stage slows below it only in
+#: its first and last few frames.
+STAGE_REST_SPEED = 0.01

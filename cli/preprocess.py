@@ -34,6 +34,13 @@ def preprocess(
         bool, typer.Option("--describe", help="Print what was found; write nothing.")
     ] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+    stages: Annotated[
+        str,
+        typer.Option(
+            "--stages",
+            help="'labels': the motions' own stages; 'motion': found from the object's motion.",
+        ),
+    ] = "labels",
     workers: WorkersOpt = 0,
     seed: SeedOpt = 0,
     mano_dir: ManoDirOpt = None,
@@ -79,6 +86,7 @@ def preprocess(
             workers=workers,
             mano_dir=mano_dir,
             progress=lambda _: bar.advance(task),
+            stages=stages,
         )
     for problem in manifest["skipped"]:
         print_error(f"skipped {problem['file']}: {problem['reason']}")

@@ -9,6 +9,7 @@ import trimesh
 from typer.testing import CliRunner
 
 from cams.dataset.sequence import GeneratorSettings, SequenceSpec, generate_sequence
+from cams.errors import InvalidInputError
 from cams.hand import create_hand_model
 from cams.hand.model import FINGERS
 from cams.motion import HandSpec, load_motion, posed_hand, save_motion
@@ -22,6 +23,7 @@ from cams.representation import (
     tip_distances,
 )
 from cams.representation.preprocess import read_training_file
+from cams.representation.stages import stages_from_motion
 from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from cli.main import app
 
@@ -99,6 +101,8 @@ def test_targets_lie_on_the_surface_with_its_normal(pliers, segments):
     for k, part in enumerate(pliers.object.parts):
         mesh = trimesh.Trimesh(part.vertices, part.faces, process=False)
         flagged = targets.flags[..., k, :]
+        if not flagged.any():
+            continue
         points = targets.positions[:, k][flagged]
         _, distance, face = trimesh.proximity.closest_point(mesh, points)
         np.testing.assert_allclose(distance, 0.0, atol=1e-7)
@@ -139,6 +143,8 @@ def test_moving_object_and_hand_together_changes_nothing(pliers):
                 np.testing.assert_allclose(
                     getattr(a.targets, name), getattr(b.targets, name), atol=1e-7
                 )
+        elif field.name == "stage_names":
+            assert a.stage_names == b.stage_names
         else:
             np.testing.assert_allclose(
                 getattr(a, field.name), getattr(b, field.name), atol=1e-7, err_msg=field.name
@@ -171,6 +177,8 @@ def test_canonical_positions_stay_in_the_unit_cube_when_the_scene_is_rescaled(
     for k, part in enumerate(obj.parts):
         mesh = trimesh.Trimesh(part.vertices, part.faces, process=False)
         points = found.positions[:, k][found.flags[:, k]]
+        if not len(points):
+            continue
         np.testing.assert_allclose(trimesh.proximity.closest_point(mesh, points)[1], 0, atol=1e-7)
 
 
@@ -285,3 +293,42 @@ def test_an_unreadable_file_is_skipped_and_recorded(tmp_path, folder):
     _, manifest = read_training_file(out)
     assert [s["file"] for s in manifest["skipped"]] == ["broken.npz"]
     assert load_motion(data / "a.npz").frames > 0
+
+
+# --------------------------------------------------------------------------- stages from motion
+def test_stages_found_from_the_motion_are_the_labelled_ones(pliers, kettle, segments):
+    for motion in (pliers, kettle):
+        vertices, _ = posed_hand(motion)
+        distances = tip_distances(motion.object, vertices, segments, motion.part_poses)
+        found = stages_from_motion(motion.object, motion.part_poses, distances)
+        labelled = motion.stage_boundaries
+        assert len(found) == len(labelled), (found, labelled)
+        # The grasp: contact starts a few frames before the object moves.
+        assert labelled[1] - 6 <= found[1] <= labelled[1] + 1
+        np.testing.assert_allclose(found[2:], labelled[2:], atol=1)
+
+
+def test_stages_cut_two_movements_in_the_rest_between_them():
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    obj = ArticulatedObject("kettle", (Part("body", box.vertices, box.faces),))
+    x = np.concatenate([np.zeros(10), np.linspace(0, 0.2, 20), np.full(11, 0.2),
+                        np.linspace(0.2, 0.5, 20), np.full(5, 0.5)])  # fmt: skip
+    poses = np.tile(np.eye(4), (len(x), 1, 1, 1))
+    poses[:, 0, 0, 3] = x
+    distances = np.full((len(x), 1, 5), 0.05)
+    distances[7:, 0, 1] = 0.0  # the index touches from frame 7 on
+    found = stages_from_motion(obj, poses, distances)
+    np.testing.assert_array_equal(found, [0, 7, 35, len(x) - 1])  # rest: frames 29 to 41
+    with pytest.raises(InvalidInputError, match="never moves"):
+        stages_from_motion(obj, np.tile(np.eye(4), (20, 1, 1, 1)), distances[:20])
+
+
+def test_preprocess_can_find_the_stages_itself(tmp_path, folder):
+    out = tmp_path / "s.npz"
+    args = ["preprocess", "--data", str(folder), "--out", str(out), "--stages", "motion"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    arrays, manifest = read_training_file(out)
+    assert manifest["stages"] == ["approach", "movement 1"]
+    assert manifest["parameters"]["stages"] == "motion"
+    assert arrays["targets"].shape[1] == 3

@@ -104,18 +104,18 @@ def tip_distances(
 ) -> np.ndarray:
     """(T, P, 5) the smallest signed distance (metres, negative inside) from each finger's tip
     segment (vertex ids, thumb first) to each part, hand vertices (T, V, 3) and part poses
-    (T, P, 4, 4) in the world."""
+    (T, P, 4, 4) in the world; clipped to twice ``REPRESENTATION_NEAR_DISTANCE`` either way."""
     frames = len(vertices)
     out = np.empty((frames, len(obj.parts), 5))
     ids = np.concatenate(tip_segments)
     owner = np.repeat(np.arange(5), [len(s) for s in tip_segments])
     for k, part in enumerate(obj.parts):
         local = _to_part(vertices[:, ids], part_poses[:, k])
-        # Beyond the near distance the exact value does not matter: the engine stops there.
-        found = part.engine_mesh().signed_distance(
-            local.reshape(-1, 3), max_distance=2 * REPRESENTATION_NEAR_DISTANCE
-        )
-        distance = np.minimum(found.distance, 2 * REPRESENTATION_NEAR_DISTANCE)
+        # Beyond twice the near distance the exact value does not matter: the engine stops
+        # there (answering +-inf), and the clip keeps the interpolated flags finite.
+        far = 2 * REPRESENTATION_NEAR_DISTANCE
+        found = part.engine_mesh().signed_distance(local.reshape(-1, 3), max_distance=far)
+        distance = np.clip(found.distance, -far, far)
         distance = distance.reshape(frames, len(ids))
         for f in range(5):
             out[:, k, f] = distance[:, owner == f].min(axis=1)

@@ -127,15 +127,17 @@ def _sequence_seed(seed: int, name: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
 
 
-def _represent_file(path: Path, seed: int, mano_dir: str | None) -> dict[str, Any]:
+def _represent_file(path: Path, seed: int, mano_dir: str | None, stages: str) -> dict[str, Any]:
     """One file's arrays and facts (the worker job); a bad file answers why, not arrays."""
     from cams.motion import load_motion
     from cams.representation.sequence import represent_motion
 
     try:
         motion = load_motion(path)
-        rep = represent_motion(motion, _sequence_seed(seed, path.name), mano_dir=mano_dir)
-    except (MotionFileError, FileNotFoundError, OSError) as err:
+        rep = represent_motion(
+            motion, _sequence_seed(seed, path.name), mano_dir=mano_dir, stages=stages
+        )
+    except (MotionFileError, InvalidInputError, FileNotFoundError, OSError) as err:
         return {"file": path.name, "skipped": str(err)}
     obj = motion.object
     arrays = {
@@ -159,7 +161,7 @@ def _represent_file(path: Path, seed: int, mano_dir: str | None) -> dict[str, An
         "file": path.name,
         "category": obj.category,
         "hand": f"{motion.hand.model} {motion.hand.side}",
-        "stages": list(motion.stage_names),
+        "stages": list(rep.stage_names),
         "parts": obj.part_names,
         # The instance, by its geometry: sequences of one shape share their surface points.
         "shape_key": zlib.crc32(
@@ -208,11 +210,14 @@ def preprocess(
     workers: int | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
     progress: Callable[[str], None] | None = None,
+    stages: str = "labels",
 ) -> dict[str, Any]:
     """Represent every motion of ``found`` and write the training file ``out`` (atomically).
 
     Files that cannot be read or posed are skipped and recorded. The rest must share one
-    category, hand model and stage layout, and their hand model must be at hand.
+    category, hand model and stage layout, and their hand model must be at hand. ``stages``:
+    "labels" (the motions' own) or "motion" (found from the object's motion; a sequence where
+    another number of stages than in the first is found is skipped).
 
     Returns:
         the manifest written.
@@ -232,18 +237,24 @@ def preprocess(
     if not readable:
         reasons = "; ".join(f"{s['file']}: {s['reason']}" for s in skipped[:3])
         raise InvalidInputError(f"no motion file could be read ({reasons})")
-    _check_alike([header for _, header in readable])
+    if stages not in ("labels", "motion"):
+        raise InvalidInputError(f"stages must be 'labels' or 'motion', got {stages!r}")
+    _check_alike([header for _, header in readable], check_stages=stages == "labels")
     where = None if mano_dir is None else os.fspath(mano_dir)
     _check_hand(readable[0][1]["hand"], where)
     files = [path for path, _ in readable]
-    job = functools.partial(_represent_file, seed=seed, mano_dir=where)
+    job = functools.partial(_represent_file, seed=seed, mano_dir=where, stages=stages)
     results = run_jobs(job, files, workers, progress, label=lambda p: p.name)
-    used = []
+    used: list[dict[str, Any]] = []
     for path, outcome in zip(files, results.outcomes, strict=True):
         if not isinstance(outcome, dict):  # a job that raised: say why, go on
             skipped.append({"file": path.name, "reason": str(outcome.message)})
         elif "skipped" in outcome:
             skipped.append({"file": path.name, "reason": outcome["skipped"]})
+        elif used and len(outcome["stages"]) != len(used[0]["stages"]):
+            here, there = len(outcome["stages"]), len(used[0]["stages"])
+            reason = f"{here} stages found where the first sequence had {there}"
+            skipped.append({"file": path.name, "reason": reason})
         else:
             used.append(outcome)
     if not used:
@@ -287,6 +298,7 @@ def preprocess(
             "contact_distance": REPRESENTATION_CONTACT_DISTANCE,
             "near_distance": REPRESENTATION_NEAR_DISTANCE,
             "target_spread": REPRESENTATION_TARGET_SPREAD,
+            "stages": stages,
         },
         "sequences": [
             {"file": item["file"], **found.labels.get(item["file"], {})} for item in used
@@ -299,9 +311,12 @@ def preprocess(
     return manifest
 
 
-def _check_alike(headers: list[dict[str, Any]]) -> None:
+def _check_alike(headers: list[dict[str, Any]], check_stages: bool) -> None:
     """One category, one hand, one stage layout: the planner learns one of each at a time."""
-    for key, what in (("category", "categories"), ("hand", "hands"), ("stages", "stage layouts")):
+    keys = [("category", "categories"), ("hand", "hands")]
+    if check_stages:
+        keys.append(("stages", "stage layouts"))
+    for key, what in keys:
         values = sorted({json.dumps(header[key]) for header in headers})
         if len(values) > 1:
             shown = " and ".join(values[:3])

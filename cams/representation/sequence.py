@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cams.constants import REPRESENTATION_SURFACE_POINTS, REPRESENTATION_TIME_SAMPLES
+from cams.errors import InvalidInputError
 from cams.motion import Motion, posed_hand
 from cams.objects.model import ArticulatedObject
 from cams.representation.encode import (
@@ -26,6 +27,7 @@ from cams.representation.encode import (
     sample_stage,
     tip_distances,
 )
+from cams.representation.stages import detected_stage_names, stages_from_motion
 from cams.rotations import axis_angle_to_matrix, matrix_to_rotation_6d
 
 __all__ = ["Seed", "SequenceRepresentation", "represent_motion", "surface_condition"]
@@ -50,6 +52,7 @@ class SequenceRepresentation:
             frame: 6D rotation, translation.
         start_hand: (54,) H0 in that frame: 6D global rotation, wrist (3), finger pose (45).
         stage_frames: (S,) frames per stage.
+        stage_names: (S,) the stages' names.
     """
 
     targets: ContactTargets
@@ -66,6 +69,7 @@ class SequenceRepresentation:
     goals: np.ndarray
     start_hand: np.ndarray
     stage_frames: np.ndarray
+    stage_names: tuple[str, ...]
 
 
 @functools.cache
@@ -99,11 +103,14 @@ def represent_motion(
     seed: Seed,
     samples: int = REPRESENTATION_TIME_SAMPLES,
     mano_dir: str | os.PathLike[str] | None = None,
+    stages: str = "labels",
 ) -> SequenceRepresentation:
     """The representation (see :mod:`cams.representation.encode`) of ``motion``; ``seed``
-    draws the random sample times.
+    draws the random sample times. ``stages``: "labels", the motion's own stages, or
+    "motion", found from the object's motion (:mod:`cams.representation.stages`).
 
     Raises:
+        InvalidInputError: ``stages`` is neither, or "motion" and the object never moves.
         MotionFileError: the motion's hand shape does not fit its hand model.
         FileNotFoundError: the motion names MANO and no MANO file is found.
     """
@@ -115,16 +122,22 @@ def represent_motion(
         )
     )
     obj, poses = motion.object, motion.part_poses
-    bounds = [int(b) for b in motion.stage_boundaries]
-    stages = len(bounds) - 1
-    targets = contact_targets(obj, vertices[bounds], segments, poses[bounds])
     distances = tip_distances(obj, vertices, segments, poses)
+    if stages == "labels":
+        bounds, names = [int(b) for b in motion.stage_boundaries], motion.stage_names
+    elif stages == "motion":
+        bounds = [int(b) for b in stages_from_motion(obj, poses, distances)]
+        names = detected_stage_names(len(bounds) - 1)
+    else:
+        raise InvalidInputError(f"stages must be 'labels' or 'motion', got {stages!r}")
+    count = len(bounds) - 1
+    targets = contact_targets(obj, vertices[bounds], segments, poses[bounds])
     even_times = np.linspace(0.0, 1.0, samples)
-    random_times = rng.random((stages, samples))
-    shape = (stages, len(obj.parts), samples, 5)
+    random_times = rng.random((count, samples))
+    shape = (count, len(obj.parts), samples, 5)
     out = {name: np.zeros((*shape, 15)) for name in ("es", "ee", "rs", "re")}
     flags = {name: np.zeros(shape, dtype=bool) for name in ("ec", "en", "rc", "rn")}
-    for s in range(stages):
+    for s in range(count):
         start, end = bounds[s], bounds[s + 1]
         frames = slice(start, end + 1)
         for which, j in (("s", s), ("e", s + 1)):
@@ -163,4 +176,5 @@ def represent_motion(
         goals=goals,
         start_hand=start_hand,
         stage_frames=np.diff(bounds),
+        stage_names=tuple(names),
     )

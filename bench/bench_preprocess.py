@@ -1,0 +1,90 @@
+"""`cams preprocess` on a built-in dataset: wall time per category and where a sequence's time
+goes (posing the hand, the tip segments' distances, the contact targets, the rest).
+
+A dataset folder holds all five categories; `cams preprocess` takes one category at a time, so
+this links each category's motion files into a folder of its own (with the manifest) and runs
+the command on each with ``--workers 2``.
+
+Run: ``python bench/bench_preprocess.py DATASET_DIR [--out FOLDER]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+
+def split_by_category(dataset: Path, root: Path) -> dict[str, Path]:
+    folders: dict[str, Path] = {}
+    for path in sorted(dataset.glob("*.npz")):
+        category = path.name.split("-", 1)[0]
+        folder = folders.setdefault(category, root / category)
+        folder.mkdir(exist_ok=True)
+        (folder / path.name).symlink_to(path.resolve())
+    for folder in folders.values():
+        (folder / "manifest.json").symlink_to((dataset / "manifest.json").resolve())
+    return folders
+
+
+def phases(files: list[Path]) -> dict[str, float]:
+    """CPU seconds per phase of representing ``files`` in this process."""
+    import cams.representation.sequence as sequence
+    from cams.motion import load_motion
+
+    spent: dict[str, float] = {}
+
+    def timed(name: str, fn):
+        def run(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.process_time() - start
+
+        return run
+
+    for name in ("posed_hand", "tip_distances", "contact_targets"):
+        setattr(sequence, name, timed(name, getattr(sequence, name)))
+    start = time.process_time()
+    for path in files:
+        sequence.represent_motion(load_motion(path), seed=0)
+    spent["total"] = time.process_time() - start
+    return spent
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="cams-preprocess-"))
+    out.mkdir(parents=True, exist_ok=True)
+    links = Path(tempfile.mkdtemp(prefix="cams-categories-"))
+    folders = split_by_category(args.dataset, links)
+    total = 0.0
+    for category, folder in folders.items():
+        target = out / f"{category}.npz"
+        begin = time.perf_counter()
+        subprocess.run(
+            ["cams", "preprocess", "--data", str(folder), "--out",
+             str(target), "--workers", "2", "--force"],
+            check=True,
+        )  # fmt: skip
+        wall = time.perf_counter() - begin
+        total += wall
+        count = len(list(folder.glob("*.npz")))
+        size = os.path.getsize(target) / 2**20
+        print(f"{category:<9} {count:>5} sequences  {wall:6.1f} s  {size:6.1f} MiB", flush=True)
+    print(f"all       {total:6.1f} s wall (2 workers)")
+    sample = sorted(next(iter(folders.values())).glob("*.npz"))[:20]
+    spent = phases(sample)
+    per = {k: v / len(sample) for k, v in spent.items()}
+    print("per sequence, CPU s (one process): " + ", ".join(f"{k} {v:.3f}" for k, v in per.items()))
+
+
+if __name__ == "__main__":
+    main()
