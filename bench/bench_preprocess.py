@@ -1,9 +1,8 @@
 """`cams preprocess` on a built-in dataset: wall time per category and where a sequence's time
 goes (posing the hand, the tip segments' distances, the contact targets, the rest).
 
-A dataset folder holds all five categories; `cams preprocess` takes one category at a time, so
-this links each category's motion files into a folder of its own (with the manifest) and runs
-the command on each with ``--workers 2``.
+A dataset folder holds all five categories; `cams preprocess` writes one category at a time, so
+this runs it once per category (``--category``) with ``--workers 2``.
 
 Run: ``python bench/bench_preprocess.py DATASET_DIR [--out FOLDER]``.
 """
@@ -16,18 +15,6 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
-
-
-def split_by_category(dataset: Path, root: Path) -> dict[str, Path]:
-    folders: dict[str, Path] = {}
-    for path in sorted(dataset.glob("*.npz")):
-        category = path.name.split("-", 1)[0]
-        folder = folders.setdefault(category, root / category)
-        folder.mkdir(exist_ok=True)
-        (folder / path.name).symlink_to(path.resolve())
-    for folder in folders.values():
-        (folder / "manifest.json").symlink_to((dataset / "manifest.json").resolve())
-    return folders
 
 
 def phases(files: list[Path]) -> dict[str, float]:
@@ -63,24 +50,24 @@ def main() -> None:
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="cams-preprocess-"))
     out.mkdir(parents=True, exist_ok=True)
-    links = Path(tempfile.mkdtemp(prefix="cams-categories-"))
-    folders = split_by_category(args.dataset, links)
+    from cams.objects.model import CATEGORIES
+
     total = 0.0
-    for category, folder in folders.items():
+    for category in CATEGORIES:
         target = out / f"{category}.npz"
         begin = time.perf_counter()
         subprocess.run(
-            ["cams", "preprocess", "--data", str(folder), "--out",
-             str(target), "--workers", "2", "--force"],
+            ["cams", "preprocess", "--data", str(args.dataset), "--category", category,
+             "--out", str(target), "--workers", "2", "--force"],
             check=True,
         )  # fmt: skip
         wall = time.perf_counter() - begin
         total += wall
-        count = len(list(folder.glob("*.npz")))
+        count = len(list(args.dataset.glob(f"{category}-*.npz")))
         size = os.path.getsize(target) / 2**20
         print(f"{category:<9} {count:>5} sequences  {wall:6.1f} s  {size:6.1f} MiB", flush=True)
     print(f"all       {total:6.1f} s wall (2 workers)")
-    sample = sorted(next(iter(folders.values())).glob("*.npz"))[:20]
+    sample = sorted(args.dataset.glob("pliers-*.npz"))[:20]
     spent = phases(sample)
     per = {k: v / len(sample) for k, v in spent.items()}
     print("per sequence, CPU s (one process): " + ", ".join(f"{k} {v:.3f}" for k, v in per.items()))

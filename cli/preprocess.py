@@ -34,6 +34,10 @@ def preprocess(
         bool, typer.Option("--describe", help="Print what was found; write nothing.")
     ] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+    category: Annotated[
+        str | None,
+        typer.Option("--category", help="Use only this category's motions (a dataset holds all)."),
+    ] = None,
     stages: Annotated[
         str,
         typer.Option(
@@ -87,6 +91,7 @@ def preprocess(
             mano_dir=mano_dir,
             progress=lambda _: bar.advance(task),
             stages=stages,
+            category=category,
         )
     for problem in manifest["skipped"]:
         print_error(f"skipped {problem['file']}: {problem['reason']}")

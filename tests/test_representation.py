@@ -272,6 +272,12 @@ def test_motions_of_mixed_categories_are_refused(tmp_path, folder, kettle):
     save_motion(kettle, mixed / "k.npz")
     output = _fails([str(folder / "a.npz"), "--data", str(mixed / "k.npz")], tmp_path)
     assert "mix categories" in output
+    out = tmp_path / "k.npz"
+    args = ["preprocess", "--data", str(folder), "--data", str(mixed), "--out", str(out)]
+    result = runner.invoke(app, [*args, "--category", "kettle"])
+    assert result.exit_code == 0, result.output
+    assert read_training_file(out)[1]["sequences"] == [{"file": "k.npz"}]
+    assert "no laptop motion" in _fails([str(mixed), "--category", "laptop"], tmp_path)
 
 
 def test_a_motion_whose_hand_model_is_missing_is_refused(tmp_path, monkeypatch, pliers):

@@ -211,6 +211,7 @@ def preprocess(
     mano_dir: str | os.PathLike[str] | None = None,
     progress: Callable[[str], None] | None = None,
     stages: str = "labels",
+    category: str | None = None,
 ) -> dict[str, Any]:
     """Represent every motion of ``found`` and write the training file ``out`` (atomically).
 
@@ -234,6 +235,10 @@ def preprocess(
     from cams.representation.sequence import surface_condition
 
     readable, skipped = _headers(found)
+    if category is not None:
+        readable = [(path, header) for path, header in readable if header["category"] == category]
+        if not readable:
+            raise InvalidInputError(f"no {category} motion among the files given")
     if not readable:
         reasons = "; ".join(f"{s['file']}: {s['reason']}" for s in skipped[:3])
         raise InvalidInputError(f"no motion file could be read ({reasons})")
