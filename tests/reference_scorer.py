@@ -4,6 +4,8 @@ for the part-on-part contacts): slow,
 plain, and independent of the Rust engine. Used by the tests and bench/bench_score.py.
 """
 
+import math
+
 import numpy as np
 import trimesh
 from scipy.optimize import nnls
@@ -11,21 +13,25 @@ from scipy.spatial.transform import Rotation
 
 
 def spread_supports(world: np.ndarray, floor: float, distance: float, count: int) -> list[int]:
-    """Farthest-point choice of table vertices, one at a time over plain Python loops."""
+    """Farthest-point choice of table vertices, one at a time over plain Python loops (each
+    vertex's distance to the nearest one picked kept up to date as picks are added)."""
     low = [i for i in range(len(world)) if world[i, 2] < floor + distance]
     if len(low) <= count:
         return low
-    centre = world[low, :2].mean(axis=0)
-    first = max(low, key=lambda i: (np.hypot(*(world[i, :2] - centre)), -i))
-    picked = [first]
+    points = [(float(world[i, 0]), float(world[i, 1])) for i in low]
+    cx, cy = (float(v) for v in world[low, :2].mean(axis=0))
+    ranks = range(len(low))
+    first = max(ranks, key=lambda k: (math.hypot(points[k][0] - cx, points[k][1] - cy), -low[k]))
+    picked = {first}
+    nearest = [math.hypot(x - points[first][0], y - points[first][1]) for x, y in points]
     while len(picked) < count:
-
-        def nearest(i):
-            return min(np.hypot(*(world[i, :2] - world[j, :2])) for j in picked)
-
-        rest = [i for i in low if i not in picked]
-        picked.append(max(rest, key=lambda i: (nearest(i), -i)))
-    return sorted(picked)
+        new = max((k for k in ranks if k not in picked), key=lambda k: (nearest[k], -low[k]))
+        picked.add(new)
+        nx, ny = points[new]
+        nearest = [
+            min(d, math.hypot(x - nx, y - ny)) for d, (x, y) in zip(nearest, points, strict=True)
+        ]
+    return sorted(low[k] for k in picked)
 
 
 def _closest(mesh: trimesh.Trimesh, points: np.ndarray):

@@ -92,14 +92,18 @@ def test_matrix_to_axis_angle_near_pi(backend, gap):
 
 
 def test_axis_angle_round_trips(backend):
-    _, convert, tol = backend
+    name, convert, tol = backend
     rng = np.random.default_rng(2)
     axes = rng.normal(size=(50, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     angles = np.concatenate([[0.0, 1e-8, np.pi - 1e-7], rng.uniform(0, np.pi - 1e-3, 47)])
     vectors = axes * angles[:, None]
-    back = rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(convert(vectors)))
-    np.testing.assert_allclose(_numpy(back), vectors, atol=100 * tol)
+    back = _numpy(rot.matrix_to_axis_angle(rot.axis_angle_to_matrix(convert(vectors))))
+    # pi - 1e-7 is pi in float32: there both signs of the axis are the same rotation (which
+    # one comes back depends on the CPU's float32 kernels).
+    if name == "torch32" and back[2] @ vectors[2] < 0:
+        back[2] = -back[2]
+    np.testing.assert_allclose(back, vectors, atol=100 * tol)
     # Angles above pi come back as the same rotation with the complementary angle.
     big = axes * rng.uniform(np.pi + 0.1, 6.0, 50)[:, None]
     matrix = rot.axis_angle_to_matrix(convert(big))
