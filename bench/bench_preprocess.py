@@ -54,6 +54,9 @@ def main() -> None:
 
     total = 0.0
     for category in CATEGORIES:
+        count = len(list(args.dataset.glob(f"{category}-*.npz")))
+        if not count:
+            continue
         target = out / f"{category}.npz"
         begin = time.perf_counter()
         subprocess.run(
@@ -63,7 +66,6 @@ def main() -> None:
         )  # fmt: skip
         wall = time.perf_counter() - begin
         total += wall
-        count = len(list(args.dataset.glob(f"{category}-*.npz")))
         size = os.path.getsize(target) / 2**20
         print(f"{category:<9} {count:>5} sequences  {wall:6.1f} s  {size:6.1f} MiB", flush=True)
     print(f"all       {total:6.1f} s wall (2 workers)")

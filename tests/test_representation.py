@@ -75,8 +75,12 @@ def test_tips_rebuilt_from_embeddings_and_targets_are_the_fingertips(pliers, seg
                 np.testing.assert_allclose(directions[:, f, d], expected, atol=1e-9)
 
 
-def test_the_stored_samples_decode_to_the_hand_at_the_stage_ends(pliers):
+def test_the_stored_samples_decode_to_the_hand_at_the_stage_ends(pliers, segments):
     rep = represent_motion(pliers, seed=0)
+    # It skins only the tip segments: the same targets as from the whole posed hand.
+    whole, _ = _grasp_targets(pliers, segments)
+    np.testing.assert_array_equal(rep.targets.flags, whole.flags)
+    np.testing.assert_allclose(rep.targets.positions, whole.positions, atol=1e-12)
     _, joints = posed_hand(pliers)
     bounds = pliers.stage_boundaries
     for s in range(len(bounds) - 1):

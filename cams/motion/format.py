@@ -566,13 +566,17 @@ def hand_vertices(motion: Motion, mano_dir: str | os.PathLike[str] | None = None
 
 
 def posed_hand(
-    motion: Motion, mano_dir: str | os.PathLike[str] | None = None
+    motion: Motion,
+    mano_dir: str | os.PathLike[str] | None = None,
+    vertex_ids: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(T, V, 3) world hand vertices and (T, 21, 3) world joints (``JOINT_NAMES_21`` order) of a
-    motion, float64, posed by the hand model it names (raises as :func:`hand_vertices`)."""
+    motion, float64, posed by the hand model it names (raises as :func:`hand_vertices`).
+    With ``vertex_ids`` (N,), only those vertices are skinned: (T, N, 3)."""
     import torch
 
     from cams.hand import create_hand_model
+    from cams.rotations import axis_angle_to_matrix
 
     hand: HandModel = create_hand_model(
         motion.hand.model, motion.hand.side, mano_dir, dtype=torch.float64
@@ -584,11 +588,19 @@ def posed_hand(
         )
     shape = torch.as_tensor(motion.hand.shape, dtype=torch.float64)[None]
     pose, wrist = torch.as_tensor(motion.hand_pose), torch.as_tensor(motion.wrist)
+    ids = None if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.int64)
     vertices, joints = [], []
     with torch.no_grad():
+        rest = hand.rest(shape[0])
         for start in range(0, motion.frames, _HAND_CHUNK_FRAMES):
             stop = min(start + _HAND_CHUNK_FRAMES, motion.frames)
-            out = hand(pose[start:stop], wrist[start:stop], shape.expand(stop - start, -1))
+            if ids is None:
+                out = hand(pose[start:stop], wrist[start:stop], shape.expand(stop - start, -1))
+            else:
+                rotations = axis_angle_to_matrix(
+                    hand.finger_pose(pose[start:stop]).reshape(stop - start, -1, 3)
+                )
+                out = hand.pose_rotations(rotations, wrist[start:stop], rest, ids)
             vertices.append(out.vertices.numpy())
             joints.append(out.joints.numpy())
     return np.concatenate(vertices), np.concatenate(joints)

@@ -115,12 +115,16 @@ def represent_motion(
         FileNotFoundError: the motion names MANO and no MANO file is found.
     """
     rng = np.random.default_rng(seed)
-    vertices, joints = posed_hand(motion, mano_dir)
     segments = list(
         _tip_segments(
             motion.hand.model, motion.hand.side, None if mano_dir is None else os.fspath(mano_dir)
         )
     )
+    # Only the tip segments' skin is used: skin just those (a fifth of the hand).
+    ids = np.concatenate(segments)
+    vertices, joints = posed_hand(motion, mano_dir, ids)
+    starts = np.cumsum([0] + [len(s) for s in segments[:-1]])
+    segments = [start + np.arange(len(s)) for start, s in zip(starts, segments, strict=True)]
     obj, poses = motion.object, motion.part_poses
     distances = tip_distances(obj, vertices, segments, poses)
     if stages == "labels":
