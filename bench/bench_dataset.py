@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from cpu_timing import cpu_timed, time_functions
+
 #: The generator's stages, as functions of cams.dataset.sequence.
 STAGES = ("_solve_keyframes", "_refine_approaches", "_follow", "_refine_manipulations")
 
@@ -36,22 +38,9 @@ def phases() -> None:
     from cams.dataset.storage import DatasetParameters, make_instance, plan_dataset
     from cams.objects.model import CATEGORIES
 
-    spent: dict[str, float] = {}
-
-    def timed(name: str, fn):
-        def run(*args, **kwargs):
-            start = time.process_time()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[name] = spent.get(name, 0.0) + time.process_time() - start
-
-        return run
-
-    for name in STAGES:
-        setattr(sequence, name, timed(name, getattr(sequence, name)))
+    spent = time_functions(sequence, STAGES)
     # make_instance imports generate_sequences when it runs: it finds the timed one.
-    sequence.generate_sequences = timed("generate", sequence.generate_sequences)
+    sequence.generate_sequences = cpu_timed(spent, "generate", sequence.generate_sequences)
     torch.set_num_threads(1)
     print(
         f"{'category':10s} {'seq':>4s} "

@@ -16,26 +16,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from cpu_timing import time_functions
+
 
 def phases(files: list[Path]) -> dict[str, float]:
     """CPU seconds per phase of representing ``files`` in this process."""
     import cams.representation.sequence as sequence
     from cams.motion import load_motion
 
-    spent: dict[str, float] = {}
-
-    def timed(name: str, fn):
-        def run(*args, **kwargs):
-            start = time.process_time()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[name] = spent.get(name, 0.0) + time.process_time() - start
-
-        return run
-
-    for name in ("posed_hand", "tip_distances", "contact_targets"):
-        setattr(sequence, name, timed(name, getattr(sequence, name)))
+    spent = time_functions(sequence, ("posed_hand", "tip_distances", "contact_targets"))
     start = time.process_time()
     for path in files:
         sequence.represent_motion(load_motion(path), seed=0)
