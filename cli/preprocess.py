@@ -82,7 +82,8 @@ def preprocess(
         raise typer.Exit(_EXIT_BAD_INPUT)
     columns = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=stderr_console(), transient=True) as bar:
-        task = bar.add_task("representing", total=len(found.files))
+        # The total is known once the files of the category are picked out.
+        task = bar.add_task("representing", total=None)
         manifest = run(
             found,
             out,
@@ -92,6 +93,7 @@ def preprocess(
             progress=lambda _: bar.advance(task),
             stages=stages,
             category=category,
+            planned=lambda total: bar.update(task, total=total),
         )
     for problem in manifest["skipped"]:
         print_error(f"skipped {problem['file']}: {problem['reason']}")

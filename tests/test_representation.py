@@ -22,7 +22,7 @@ from cams.representation import (
     surface_condition,
     tip_distances,
 )
-from cams.representation.preprocess import read_training_file
+from cams.representation.preprocess import find_motions, preprocess, read_training_file
 from cams.representation.stages import stages_from_motion
 from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from cli.main import app
@@ -281,6 +281,11 @@ def test_motions_of_mixed_categories_are_refused(tmp_path, folder, kettle):
     result = runner.invoke(app, [*args, "--category", "kettle"])
     assert result.exit_code == 0, result.output
     assert read_training_file(out)[1]["sequences"] == [{"file": "k.npz"}]
+    # The progress is planned for the files of the category only, and each one reports.
+    planned, done = [], []
+    preprocess(find_motions([folder, mixed]), tmp_path / "k2.npz", workers=1, category="kettle",
+               planned=planned.append, progress=done.append)  # fmt: skip
+    assert planned == [1] and done == ["k.npz"]
     assert "no laptop motion" in _fails([str(mixed), "--category", "laptop"], tmp_path)
 
 

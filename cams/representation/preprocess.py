@@ -212,6 +212,7 @@ def preprocess(
     progress: Callable[[str], None] | None = None,
     stages: str = "labels",
     category: str | None = None,
+    planned: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Represent every motion of ``found`` and write the training file ``out`` (atomically).
 
@@ -248,6 +249,8 @@ def preprocess(
     where = None if mano_dir is None else os.fspath(mano_dir)
     _check_hand(readable[0][1]["hand"], where)
     files = [path for path, _ in readable]
+    if planned is not None:
+        planned(len(files))
     job = functools.partial(_represent_file, seed=seed, mano_dir=where, stages=stages)
     results = run_jobs(job, files, workers, progress, label=lambda p: p.name)
     used: list[dict[str, Any]] = []
