@@ -8,7 +8,9 @@ reader runs one only after bounding it, and only with the functions its caller a
    shared reference is counted again, and how deeply those objects nest. Memo references let a
    few hundred bytes describe a structure whose expansion doubles at each level; any walk over
    it that does not remember what it has seen would take hours, so such pickles are refused.
-   Structures that contain themselves are refused too.
+   Structures that contain themselves are refused too, unless the caller lets objects of its
+   stand-in classes be reached again from their own state (``stand_in_cycles``: a pickled
+   trimesh mesh's visuals and query helpers refer back to the mesh).
 2. While loading, each global the pickle names must be in the caller's allow-list, a mapping
    ``(module, name) -> object to use instead``. :data:`ARRAY_GLOBALS` holds checked versions
    of the array-rebuilding functions that numpy 1 and numpy 2 emit (pickle protocols 0 to 5):
@@ -292,25 +294,34 @@ _INT_OPCODES = frozenset({"INT", "BININT", "BININT1", "BININT2", "LONG", "LONG1"
 _INT_HASH_MODULUS = 2**61 - 1
 
 
-def _scan(data: bytes, max_objects: int, max_depth: int) -> None:
+def _scan(data: bytes, max_objects: int, max_depth: int, stand_in_cycles: bool = False) -> None:
     """Bound the objects and the nesting a pickle would build, without building any.
 
     The opcodes run on a stack of node numbers: each new object is a node, linked to the
     objects it was made from (a container to its items, a call to its function and
-    arguments). Memo references link to an existing node, so sharing stays visible.
+    arguments). Memo references link to an existing node, so sharing stays visible. With
+    ``stand_in_cycles``, a link back to an object made by a call that is still being built
+    is an allowed cycle (counted once, not expanded); :func:`_materialise` then checks that
+    the object is a :class:`StandIn`.
     """
     try:
-        children, root = _graph(data, max_objects)
+        children, root, called = _graph(data, max_objects)
     except (IndexError, KeyError):  # the stack or the memo ran dry
         raise _Refused("it is not a valid pickle") from None
     except ValueError as err:  # an unknown opcode, a truncated argument, no STOP
         raise _Refused(f"it is not a valid pickle ({err})") from None
-    _measure(children, root, max_objects, max_depth)
+    _measure(children, root, max_objects, max_depth, called if stand_in_cycles else None)
 
 
-def _graph(data: bytes, max_objects: int) -> tuple[list[list[int]], int]:
-    """The nodes a pickle makes, each with the nodes it links to, and the result's node."""
+#: Opcodes whose result is an object made by calling a global (a class or a function).
+_CALL_OPCODES = frozenset({"REDUCE", "NEWOBJ", "NEWOBJ_EX", "OBJ", "INST"})
+
+
+def _graph(data: bytes, max_objects: int) -> tuple[list[list[int]], int, bytearray]:
+    """The nodes a pickle makes, each with the nodes it links to, the result's node, and per
+    node whether a call made it."""
     children: list[list[int]] = []
+    called = bytearray()  # per node: 1 if made by a call
     safe_key: list[bool] = []  # per node: may it be a dict key or a set member
     stack: list[int] = []
     marks: list[list[int]] = []
@@ -363,6 +374,7 @@ def _graph(data: bytes, max_objects: int) -> tuple[list[list[int]], int]:
                 stack.append(inputs[0])
             elif opcode.stack_after:
                 children.append(inputs)
+                called.append(name in _CALL_OPCODES)
                 safe_key.append(
                     name in _STRING_OPCODES
                     or (name in _INT_OPCODES and abs(arg) < _INT_HASH_MODULUS)
@@ -370,12 +382,19 @@ def _graph(data: bytes, max_objects: int) -> tuple[list[list[int]], int]:
                 stack.append(len(children) - 1)
     if root < 0:
         raise IndexError("no STOP")
-    return children, root
+    return children, root, called
 
 
-def _measure(children: list[list[int]], root: int, max_objects: int, max_depth: int) -> None:
+def _measure(
+    children: list[list[int]],
+    root: int,
+    max_objects: int,
+    max_depth: int,
+    reenterable: bytearray | None = None,
+) -> None:
     """Refuse a graph deeper than ``max_depth``, larger than ``max_objects`` as a tree, or
-    cyclic; each node is visited once (an iterative depth-first walk)."""
+    cyclic; each node is visited once (an iterative depth-first walk). A link back to a node
+    marked in ``reenterable`` (when given) is allowed and not expanded."""
     size = [0] * len(children)  # objects in the expanded tree below a node, capped
     depth = [0] * len(children)
     colour = bytearray(len(children))  # 0 unseen, 1 on the current path, 2 done
@@ -388,6 +407,8 @@ def _measure(children: list[list[int]], root: int, max_objects: int, max_depth: 
             path[-1] = (node, next_child + 1)
             kid = kids[next_child]
             if colour[kid] == 1:
+                if reenterable is not None and reenterable[kid]:
+                    continue  # back into an object still being built: counted there once
                 raise _Refused("it holds an object that contains itself")
             if colour[kid] == 0:
                 if len(path) >= max_depth:
@@ -437,11 +458,13 @@ class _RestrictedUnpickler(pickle.Unpickler):
 _ATOMS = (type(None), bool, int, float, complex, str, bytes)
 
 
-def _materialise(value: Any, max_depth: int) -> Any:
+def _materialise(value: Any, max_depth: int, stand_in_cycles: bool = False) -> Any:
     """The loaded object with the checked placeholders replaced by arrays and dtypes.
 
     Each object is converted once (shared references stay shared), so the work is linear in
-    the number of distinct objects.
+    the number of distinct objects. With ``stand_in_cycles``, a :class:`StandIn` may be
+    reached again from its own arguments or state (it is converted in place, so the
+    reference back finds it); any other object that contains itself is refused.
     """
     done: dict[int, tuple[Any, Any]] = {}  # id -> (the object, kept alive; its conversion)
     active: set[int] = set()
@@ -477,6 +500,8 @@ def _materialise(value: Any, max_depth: int) -> Any:
             except TypeError:  # an array or a list as a key
                 raise _Refused("it holds a dict whose key is not hashable") from None
         elif isinstance(item, StandIn):
+            if stand_in_cycles:
+                done[key] = (item, item)  # before its state, which may lead back to it
             item.args = visit(item.args, level + 1)
             item.kwargs = visit(item.kwargs, level + 1)
             item.state = visit(item.state, level + 1)
@@ -504,6 +529,7 @@ def restricted_loads(
     max_bytes: int = MAX_MODEL_FILE_BYTES,
     max_objects: int = MAX_PICKLE_OBJECTS,
     max_depth: int = MAX_PICKLE_DEPTH,
+    stand_in_cycles: bool = False,
 ) -> Any:
     """Unpickle ``data`` with only the globals in ``allowed``, within bounds.
 
@@ -520,6 +546,10 @@ def restricted_loads(
         max_depth: the deepest nesting of objects (levels; a container, a call or an object
             made by a call is one level each). At most a few hundred: the result is walked
             recursively.
+        stand_in_cycles: let a :class:`StandIn` be reached again from its own arguments or
+            state (a pickled trimesh mesh's visuals refer back to the mesh); other objects
+            that contain themselves are still refused. The caller's own walk over the result
+            must then remember what it has seen.
 
     Returns:
         The unpickled object: plain values, containers, numpy arrays and scalars (without
@@ -535,9 +565,9 @@ def restricted_loads(
             f"cannot read {what}: it is {len(data):,} bytes, more than the {max_bytes:,} read"
         )
     try:
-        _scan(data, max_objects, max_depth)
+        _scan(data, max_objects, max_depth, stand_in_cycles)
         loaded = _RestrictedUnpickler(data, allowed, encoding, persistent_load).load()
-        return _materialise(loaded, max_depth)
+        return _materialise(loaded, max_depth, stand_in_cycles)
     except _Refused as err:
         raise ModelFileError(f"cannot read {what}: {err}") from None
     except MemoryError:
