@@ -24,7 +24,8 @@ def preprocess(
         typer.Option(
             "--data",
             metavar="DIR_OR_FILES",
-            help="Motion files (.npz), or folders of them (a dataset's manifest.json is read).",
+            help="Motion files (.npz) or folders of them (a dataset's manifest.json is read), "
+            "released CAMS meta files (*_meta.torch), or a HOI4D folder (imported).",
         ),
     ],
     out: Annotated[
@@ -45,6 +46,14 @@ def preprocess(
             help="'labels': the motions' own stages; 'motion': found from the object's motion.",
         ),
     ] = "labels",
+    hand: Annotated[
+        str,
+        typer.Option(
+            "--hand",
+            help="The hand imported data drive: 'mano' (its betas; needs MANO) or 'builtin' "
+            "(standing in where MANO is absent). Motion files name their own.",
+        ),
+    ] = "mano",
     workers: WorkersOpt = 0,
     seed: SeedOpt = 0,
     mano_dir: ManoDirOpt = None,
@@ -59,10 +68,16 @@ def preprocess(
     from cams.representation.preprocess import find_motions
     from cams.representation.preprocess import preprocess as run
 
-    found = find_motions(data)
+    if hand not in ("mano", "builtin"):
+        print_error(f"--hand must be mano or builtin, got {hand!r}")
+        raise typer.Exit(_EXIT_BAD_INPUT)
+    found = find_motions(data, hand=hand, mano_dir=mano_dir)
     if describe:
         report = describe_found(found)
-        table = Table(title=f"{report['files']} motion files")
+        title = f"{report['files']} motion files"
+        if report["imported"]:
+            title += f", {report['imported']} imported sequences"
+        table = Table(title=title)
         table.add_column("category | hand | stages")
         table.add_column("sequences", justify="right")
         for key, count in sorted(report["groups"].items()):

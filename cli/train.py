@@ -36,6 +36,14 @@ def train(
     batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Global batch.")] = 64,
     lr: Annotated[float, typer.Option("--lr", min=0.0, help="AdamW learning rate.")] = 1e-4,
     device: Annotated[str, typer.Option("--device", help="cpu or cuda.")] = "cpu",
+    schedule: Annotated[
+        str,
+        typer.Option("--schedule", help="Learning rate: 'cosine' (down to 1/100) or 'constant'."),
+    ] = "cosine",
+    kl_warmup: Annotated[
+        int,
+        typer.Option("--kl-warmup", min=0, help="Epochs over which the KL weight ramps up."),
+    ] = 20,
     width: Annotated[
         int,
         typer.Option("--width", min=4, max=4096, help="Hidden width of the planner's layers."),
@@ -49,7 +57,7 @@ def train(
     instances every epoch. Under `torchrun --nproc_per_node N` it trains data-parallel."""
     import os
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TimeElapsedColumn
 
     from cams.planner import TrainSettings, load_training_data, planner_widths, train_planner
     from cams.representation.preprocess import read_training_file
@@ -59,6 +67,9 @@ def train(
         raise typer.Exit(_EXIT_BAD_INPUT)
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         print_error(f"--device must be cpu or cuda, got {device!r}")
+        raise typer.Exit(_EXIT_BAD_INPUT)
+    if schedule not in ("cosine", "constant"):
+        print_error(f"--schedule must be cosine or constant, got {schedule!r}")
         raise typer.Exit(_EXIT_BAD_INPUT)
     if not data.exists():
         print_error(f"{str(data)!r} does not exist")
@@ -90,6 +101,8 @@ def train(
         seed=seed,
         device=device,
         widths=planner_widths(width),
+        kl_warmup_epochs=kl_warmup,
+        schedule=schedule,
     )
     rank0 = os.environ.get("RANK", "0") == "0"
     columns = (
@@ -106,7 +119,7 @@ def train(
             training = load_training_data(files[name])
             task = bar.add_task(name, total=epochs, terms="")
 
-            def report(row: dict, task: int = task) -> None:
+            def report(row: dict, task: TaskID = task) -> None:
                 shown = " ".join(
                     f"{k[6:]} {row[k]:.3g}"
                     for k in row
@@ -132,8 +145,8 @@ def train(
                     )
                     if key in v
                 )
-                where = out / f"{name}.pt"
+                written = out / f"{name}.pt"
                 stderr_console().print(
-                    plain(f"{name}: {card.get('epochs')} epochs; {figures} -> {where}"),
+                    plain(f"{name}: {card.get('epochs')} epochs; {figures} -> {written}"),
                     soft_wrap=True,
                 )

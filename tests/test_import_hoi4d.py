@@ -473,3 +473,31 @@ def test_an_empty_root_raises(tmp_path):
         import_hoi4d(tmp_path, hand="builtin")
     with pytest.raises(InvalidInputError, match="not a folder"):
         import_hoi4d(tmp_path / "absent", hand="builtin")
+
+
+def test_cams_preprocess_imports_a_hoi4d_folder(clean, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from cams.representation.preprocess import read_training_file
+    from cli.main import app
+
+    root, _ = clean
+    runner = CliRunner()
+    result = runner.invoke(
+        app, ["preprocess", "--data", str(root), "--describe", "--hand", "builtin"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "1 imported" in result.output
+    out = tmp_path / "train.npz"
+    args = ["preprocess", "--data", str(root), "--out", str(out), "--hand", "builtin"]
+    result = runner.invoke(app, [*args, "--stages", "motion"])
+    assert result.exit_code == 0, result.output
+    arrays, manifest = read_training_file(out)
+    assert manifest["category"] == "laptop" and manifest["parameters"]["stages"] == "motion"
+    assert [s["file"] for s in manifest["sequences"]] == ["-".join(KEY)]
+    assert arrays["stage_frames"].shape[1] >= 2  # the approach and the opening, found
+    monkeypatch.setenv("CAMS_MANO_DIR", str(tmp_path / "no-mano"))
+    again = tmp_path / "mano.npz"
+    result = runner.invoke(app, ["preprocess", "--data", str(root), "--out", str(again)])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert not again.exists()

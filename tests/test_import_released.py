@@ -510,3 +510,28 @@ def test_a_missing_file_and_an_unknown_category(tmp_path, released):
         import_released(released, category="mug")
     with pytest.raises(InvalidInputError, match="hand"):
         import_released(released, hand="smplx")
+
+
+def test_cams_preprocess_imports_a_released_meta_file(released, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from cams.representation.preprocess import read_training_file
+    from cli.main import app
+
+    runner = CliRunner()
+    out = tmp_path / "train.npz"
+    args = ["preprocess", "--data", str(released), "--out", str(out), "--hand", "builtin"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    arrays, manifest = read_training_file(out)
+    assert manifest["category"] == "pliers" and manifest["hand"] == "builtin right"
+    used = [s["file"] for s in manifest["sequences"]]
+    assert used == [name for name, _ in import_released(released, hand="builtin").sequences]
+    assert any("pliers_meta.torch" in s["file"] for s in manifest["skipped"])
+    assert arrays["targets"].shape[0] == len(used)
+    # The licensed MANO is not here: one sentence, exit 2, nothing written.
+    monkeypatch.setenv("CAMS_MANO_DIR", str(tmp_path / "no-mano"))
+    again = tmp_path / "mano.npz"
+    result = runner.invoke(app, ["preprocess", "--data", str(released), "--out", str(again)])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert not again.exists()

@@ -73,6 +73,7 @@ __all__ = [
     "MOTION_VERSION",
     "HandSpec",
     "Motion",
+    "detected_stage_names",
     "hand_vertices",
     "load_motion",
     "posed_hand",
@@ -550,6 +551,12 @@ def _object(raw: dict[str, np.ndarray]) -> ArticulatedObject:
         root_pose=np.array(raw["object_root_pose"], dtype=np.float64),
         name=str(raw.get("object_name", "")),
     )
+
+
+def detected_stage_names(count: int) -> tuple[str, ...]:
+    """Names of ``count`` stages found in unlabelled data: the approach, then the movements in
+    order (``cams.representation.stages`` finds them; the importers name their one stage)."""
+    return ("approach", *(f"movement {k}" for k in range(1, count)))
 
 
 # --------------------------------------------------------------------------- the hand

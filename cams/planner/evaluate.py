@@ -89,8 +89,8 @@ def valid_samples(target_logits: Tensor, moving: np.ndarray) -> np.ndarray:
     touching = (target_logits > 0).any(dim=-1).numpy()  # (B, T, P)
     stages, parts = np.nonzero(moving)
     if len(stages) == 0:
-        return touching.any(axis=(1, 2))
-    return touching[:, stages + 1, parts].all(axis=1)
+        return np.asarray(touching.any(axis=(1, 2)))
+    return np.asarray(touching[:, stages + 1, parts].all(axis=1))
 
 
 @torch.no_grad()

@@ -43,6 +43,7 @@ FINGER_SLOTS = 32
 #: Per finger in the discrete branch: flag, NPCS position (3), normal (3).
 TARGET_SLOTS = 7
 _FINGERS = 5
+_INITIAL_LOG_VARIANCE = -4.0
 _HAND = 54
 _GOAL = 9
 
@@ -143,12 +144,18 @@ class CamsCvae(nn.Module):
         )
         token_in = 2 * _FINGERS * 15 + 2 * _FINGERS + 2 * c.frequencies + groups
         self.token = _mlp([token_in, c.token_width, c.token_width])
-        encoder_in = (
-            groups * 2 * c.token_width
-            + (c.stages + 1) * c.parts * _FINGERS * TARGET_SLOTS
-            + c.condition_dim
-        )
+        target_count = (c.stages + 1) * c.parts * _FINGERS * TARGET_SLOTS
+        # The targets get a branch of their own: mixed raw into the pooled sample tokens, the
+        # encoder is slow to pass a sample's own contact placement on to z.
+        self.target_encoder = _mlp([target_count, c.encoder_width, c.encoder_width])
+        encoder_in = groups * 2 * c.token_width + c.encoder_width + c.condition_dim
         self.encoder = _mlp([encoder_in, c.encoder_width, c.encoder_width, 2 * c.latent_dim])
+        # Start the posterior narrow (sigma ~ 0.14): with sigma ~ 1 the decoder first learns to
+        # ignore z, and the latent is slow to carry a sample's own contact placement after.
+        last = self.encoder[-1]
+        assert isinstance(last, nn.Linear)
+        with torch.no_grad():
+            last.bias[c.latent_dim :] = _INITIAL_LOG_VARIANCE
         decoder_in = c.latent_dim + c.condition_dim
         self.targets = _mlp(
             [
@@ -202,7 +209,8 @@ class CamsCvae(nn.Module):
         )
         encoded = self.token(tokens)  # (B, S, P, K, W)
         pooled = torch.cat([encoded.mean(dim=3), encoded.amax(dim=3)], dim=-1)
-        stats = self.encoder(torch.cat([pooled.flatten(1), targets.flatten(1), condition], dim=1))
+        placed = self.target_encoder(targets.flatten(1))
+        stats = self.encoder(torch.cat([pooled.flatten(1), placed, condition], dim=1))
         return stats.chunk(2, dim=1)
 
     def decode(self, z: Tensor, condition: Tensor, times: Tensor) -> PlannerOutput:

@@ -14,7 +14,10 @@ same seed and global batch size train the same weights as one (to float rounding
 
 from __future__ import annotations
 
+import copy
 import csv
+import dataclasses
+import importlib.util
 import io
 import json
 import math
@@ -62,6 +65,11 @@ class TrainSettings:
     clip_norm: float = 100.0
     #: Surface points per part used per training step (all of them at validation).
     points_per_step: int = 512
+    #: "cosine": the learning rate falls from its value to 1/100 of it along a half cosine
+    #: over the epochs; "constant": it stays (the released code's, in effect).
+    schedule: str = "cosine"
+    #: Epochs over which the KL weight rises linearly to its value (0: all of it from the start).
+    kl_warmup_epochs: int = 20
     seed: int = 0
     device: str = "cpu"
     weights: LossWeights = field(default_factory=LossWeights)
@@ -106,6 +114,10 @@ def train_planner(
     """
     if settings.epochs < 1 or settings.batch_size < 1 or settings.points_per_step < 1:
         raise InvalidInputError("epochs, batch size and points per step must be positive")
+    if settings.schedule not in ("cosine", "constant"):
+        raise InvalidInputError(
+            f"schedule must be 'cosine' or 'constant', got {settings.schedule!r}"
+        )
     if settings.device.startswith("cuda") and not torch.cuda.is_available():
         raise InvalidInputError("--device cuda was asked for, but torch sees no CUDA device")
     device = torch.device(settings.device)
@@ -143,6 +155,7 @@ def train_planner(
         first_epoch, history = int(state["epoch"]), json.loads(state["history"])
     trained = torch.nn.parallel.DistributedDataParallel(model) if distributed else model
 
+    events = _event_writer(directory / "tensorboard" / name) if rank == 0 else None
     points = data.arrays["points"].shape[2]
     test_batch = _to(data.batch(data.test), device) if len(data.test) else None
     done_here = 0
@@ -150,6 +163,8 @@ def train_planner(
         if stop_after is not None and done_here >= stop_after:
             break
         started = time.perf_counter()
+        for group in optimizer.param_groups:
+            group["lr"] = _learning_rate(settings, epoch)
         model.train()
         sums: dict[str, float] = {}
         seen = 0
@@ -173,7 +188,7 @@ def train_planner(
                 batch.start, batch.end, batch.contact, batch.near,
                 noise[mine].to(device), batch.times,
             )  # fmt: skip
-            total, terms = planner_loss(out, batch, mu, log_var, settings.weights)
+            total, terms = planner_loss(out, batch, mu, log_var, _weights(settings, epoch))
             optimizer.zero_grad(set_to_none=True)
             (total.mean() * share).backward()
             torch.nn.utils.clip_grad_value_(model.parameters(), settings.clip_value)
@@ -183,7 +198,7 @@ def train_planner(
             seen += count
             for key, value in (("loss", total), *terms.items()):
                 sums[key] = sums.get(key, 0.0) + float(value.detach().sum()) * (count > 0)
-        row: dict[str, Any] = {"epoch": epoch + 1}
+        row: dict[str, Any] = {"epoch": epoch + 1, "lr": _learning_rate(settings, epoch)}
         row.update({f"train_{k}": v / max(seen, 1) for k, v in sums.items()})
         if test_batch is not None:
             row.update(_validate(model, test_batch, settings.weights))
@@ -193,8 +208,15 @@ def train_planner(
         if rank == 0:
             _write_state(state_path, model, optimizer, epoch + 1, history, identity)
             _write_log(log_path, history)
+        if events is not None:
+            for key, value in row.items():
+                if key != "epoch":
+                    events.add_scalar(key.replace("_", "/", 1), value, epoch + 1)
+            events.flush()
         if report is not None and rank == 0:
             report(row)
+    if events is not None:
+        events.close()
     finished = first_epoch + done_here >= settings.epochs or len(history) >= settings.epochs
     if not finished:
         return history[-1] if history else {}
@@ -204,6 +226,32 @@ def train_planner(
     if distributed:
         torch.distributed.barrier()
     return card
+
+
+def _learning_rate(settings: TrainSettings, epoch: int) -> float:
+    """The learning rate of an epoch (a function of the epoch alone: resuming needs no more)."""
+    if settings.schedule == "constant":
+        return settings.learning_rate
+    floor = settings.learning_rate / 100
+    progress = epoch / max(settings.epochs - 1, 1)
+    return floor + 0.5 * (settings.learning_rate - floor) * (1 + math.cos(math.pi * progress))
+
+
+def _weights(settings: TrainSettings, epoch: int) -> LossWeights:
+    """The loss weights of an epoch: the KL weight ramps up over the warm-up epochs."""
+    if epoch >= settings.kl_warmup_epochs:
+        return settings.weights
+    ramp = (epoch + 1) / (settings.kl_warmup_epochs + 1)
+    return dataclasses.replace(settings.weights, kl=settings.weights.kl * ramp)
+
+
+def _event_writer(where: Path) -> Any:
+    """A TensorBoard writer when tensorboard is installed (an optional extra), else None."""
+    if importlib.util.find_spec("tensorboard") is None:
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(log_dir=str(where))
 
 
 @torch.no_grad()
@@ -255,7 +303,7 @@ def prior_figures(
 ) -> dict[str, Any]:
     """Validity of prior samples on every test instance, and the grasp modes covered by
     ``count`` samples on the first test instance against the data's proportions."""
-    model = model.cpu()
+    model = copy.deepcopy(model).cpu()  # the data lives on the CPU
     rows = data.test if len(data.test) else data.train
     instances = data.instance[torch.as_tensor(rows)].numpy()
     firsts = np.array([rows[np.flatnonzero(instances == i)[0]] for i in np.unique(instances)])
@@ -289,7 +337,6 @@ def _card(
     last = history[-1]
     validation = {k[4:]: v for k, v in last.items() if k.startswith("val_")}
     validation.update(prior_figures(model, data, settings.seed))
-    model.to(settings.device if not settings.device.startswith("cuda") else model_device(model))
     return {
         "cams_version": __version__,
         "category": data.category,
@@ -308,10 +355,6 @@ def _card(
         },
         "validation": {k: v for k, v in validation.items() if not _nan(v)},
     }
-
-
-def model_device(model: CamsCvae) -> torch.device:
-    return next(model.parameters()).device
 
 
 def _nan(value: Any) -> bool:

@@ -47,6 +47,10 @@ from cams.constants import (
     REPRESENTATION_TIME_SAMPLES,
 )
 from cams.errors import InvalidInputError, MotionFileError
+from cams.motion import Motion
+
+#: Suffixes of the released CAMS meta files (``torch.save`` archives).
+_META_SUFFIXES = (".torch", ".pt")
 
 __all__ = [
     "PREPROCESS_FORMAT",
@@ -69,44 +73,90 @@ _PER_SEQUENCE = (
 )  # fmt: skip
 
 
+#: One sequence to represent: a motion file, or an imported (name, motion).
+Item = Path | tuple[str, Motion]
+
+
 @dataclass(frozen=True)
 class Found:
-    """What a folder (or list of files) holds: motion files and what a dataset says of them.
+    """What the paths given hold: motion files, imported sequences, and what a dataset says.
 
     Attributes:
         files: the motion files, sorted.
         labels: per file name, what a dataset's ``manifest.json`` records (split, mode,
             instance), where one does.
+        imported: (name, motion) per sequence read by an importer (HOI4D, released meta).
+        skipped: what the importers left out: ``{"file", "reason"}`` each.
     """
 
     files: tuple[Path, ...]
     labels: dict[str, dict[str, Any]]
+    imported: tuple[tuple[str, Motion], ...] = ()
+    skipped: tuple[dict[str, str], ...] = ()
+
+    @property
+    def items(self) -> list[Item]:
+        return [*self.files, *self.imported]
 
 
-def find_motions(paths: Sequence[str | os.PathLike[str]]) -> Found:
-    """The motion files (``*.npz``) among ``paths`` (files, or folders searched at their top
-    level), and the labels of any built-in dataset's manifest beside them.
+def _name(item: Item) -> str:
+    return item.name if isinstance(item, Path) else item[0]
+
+
+def find_motions(
+    paths: Sequence[str | os.PathLike[str]],
+    hand: str = "mano",
+    mano_dir: str | os.PathLike[str] | None = None,
+) -> Found:
+    """The sequences among ``paths``, each a file or a folder:
+
+    - motion files (``*.npz``; a folder's top level), with the labels of a built-in dataset's
+      ``manifest.json`` beside them;
+    - a released CAMS meta file (``*.torch`` / ``*.pt``; or a folder of them), imported;
+    - a folder in the HOI4D layout (``objpose`` folders at any depth), imported.
+
+    Imported sequences drive ``hand`` ("mano", which needs MANO, or "builtin" standing in).
 
     Raises:
-        InvalidInputError: a path that does not exist, or no motion file at all.
+        InvalidInputError: a path that does not exist, or no sequence at all.
     """
+    from cams.dataset.importers import import_hoi4d, import_released
+
     files: set[Path] = set()
     labels: dict[str, dict[str, Any]] = {}
+    imported: list[tuple[str, Motion]] = []
+    skipped: list[dict[str, str]] = []
     for given in paths:
         path = Path(given)
         if path.is_dir():
-            files.update(p for p in path.glob("*.npz") if p.is_file())
+            motions = [p for p in path.glob("*.npz") if p.is_file()]
+            metas = sorted(p for p in path.iterdir() if p.suffix in _META_SUFFIXES and p.is_file())
+            files.update(motions)
             manifest = path / "manifest.json"
             if manifest.is_file():
                 labels.update(_dataset_labels(manifest))
+            found = [import_released(p, hand=hand, mano_dir=mano_dir) for p in metas]
+            if not motions and not metas and next(path.rglob("objpose"), None) is not None:
+                found.append(import_hoi4d(path, hand=hand, mano_dir=mano_dir))
         elif path.is_file():
-            files.add(path)
+            if path.suffix in _META_SUFFIXES:
+                found = [import_released(path, hand=hand, mano_dir=mano_dir)]
+            else:
+                files.add(path)
+                found = []
         else:
             raise InvalidInputError(f"{str(path)!r} does not exist")
-    if not files:
+        for result in found:
+            imported.extend(result.sequences)
+            skipped.extend(result.skipped)
+    if not files and not imported:
         shown = ", ".join(repr(str(p)) for p in paths)
-        raise InvalidInputError(f"no motion files (*.npz) in {shown}")
-    return Found(tuple(sorted(files)), labels)
+        why = f" ({skipped[0]['file']}: {skipped[0]['reason']})" if skipped else ""
+        raise InvalidInputError(
+            f"no motion files (*.npz), released meta files (*.torch) or HOI4D sequences in "
+            f"{shown}{why}"
+        )
+    return Found(tuple(sorted(files)), labels, tuple(imported), tuple(skipped))
 
 
 def _dataset_labels(manifest: Path) -> dict[str, dict[str, Any]]:
@@ -127,18 +177,17 @@ def _sequence_seed(seed: int, name: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
 
 
-def _represent_file(path: Path, seed: int, mano_dir: str | None, stages: str) -> dict[str, Any]:
-    """One file's arrays and facts (the worker job); a bad file answers why, not arrays."""
+def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) -> dict[str, Any]:
+    """One sequence's arrays and facts (the worker job); a bad one answers why, not arrays."""
     from cams.motion import load_motion
     from cams.representation.sequence import represent_motion
 
+    name = _name(item)
     try:
-        motion = load_motion(path)
-        rep = represent_motion(
-            motion, _sequence_seed(seed, path.name), mano_dir=mano_dir, stages=stages
-        )
+        motion = load_motion(item) if isinstance(item, Path) else item[1]
+        rep = represent_motion(motion, _sequence_seed(seed, name), mano_dir=mano_dir, stages=stages)
     except (MotionFileError, InvalidInputError, FileNotFoundError, OSError) as err:
-        return {"file": path.name, "skipped": str(err)}
+        return {"file": name, "skipped": str(err)}
     obj = motion.object
     arrays = {
         "targets": rep.targets.packed(),
@@ -158,7 +207,7 @@ def _represent_file(path: Path, seed: int, mano_dir: str | None, stages: str) ->
         "stage_frames": rep.stage_frames,
     }
     return {
-        "file": path.name,
+        "file": name,
         "category": obj.category,
         "hand": f"{motion.hand.model} {motion.hand.side}",
         "stages": list(rep.stage_names),
@@ -172,35 +221,42 @@ def _represent_file(path: Path, seed: int, mano_dir: str | None, stages: str) ->
     }
 
 
-def _headers(found: Found) -> tuple[list[tuple[Path, dict[str, Any]]], list[dict[str, str]]]:
-    """Each readable file's category, hand and stage layout; the unreadable ones, with why."""
+def _headers(found: Found) -> tuple[list[tuple[Item, dict[str, Any]]], list[dict[str, str]]]:
+    """Each readable sequence's category, hand and stage layout; the unreadable ones (and what
+    the importers skipped), with why."""
     from cams.motion import load_motion
 
-    readable, unreadable = [], []
-    for path in found.files:
+    readable: list[tuple[Item, dict[str, Any]]] = []
+    unreadable = list(found.skipped)
+    for item in found.items:
         try:
-            motion = load_motion(path)
+            motion = load_motion(item) if isinstance(item, Path) else item[1]
         except (MotionFileError, OSError) as err:
-            unreadable.append({"file": path.name, "reason": str(err)})
+            unreadable.append({"file": _name(item), "reason": str(err)})
             continue
         header = {
             "category": motion.object.category,
             "hand": f"{motion.hand.model} {motion.hand.side}",
             "stages": list(motion.stage_names),
         }
-        readable.append((path, header))
+        readable.append((item, header))
     return readable, unreadable
 
 
 def describe(found: Found) -> dict[str, Any]:
-    """What :func:`preprocess` would find: the number of files, the sequences per (category,
-    hand, stages), the unreadable files with why."""
+    """What :func:`preprocess` would find: the number of motion files and of imported
+    sequences, the sequences per (category, hand, stages), the unreadable ones with why."""
     readable, unreadable = _headers(found)
     groups: dict[str, int] = {}
     for _, header in readable:
         key = f"{header['category']} | {header['hand']} | {' > '.join(header['stages'])}"
         groups[key] = groups.get(key, 0) + 1
-    return {"files": len(found.files), "groups": groups, "unreadable": unreadable}
+    return {
+        "files": len(found.files),
+        "imported": len(found.imported),
+        "groups": groups,
+        "unreadable": unreadable,
+    }
 
 
 def preprocess(
@@ -237,7 +293,7 @@ def preprocess(
 
     readable, skipped = _headers(found)
     if category is not None:
-        readable = [(path, header) for path, header in readable if header["category"] == category]
+        readable = [(item, header) for item, header in readable if header["category"] == category]
         if not readable:
             raise InvalidInputError(f"no {category} motion among the files given")
     if not readable:
@@ -248,30 +304,30 @@ def preprocess(
     _check_alike([header for _, header in readable], check_stages=stages == "labels")
     where = None if mano_dir is None else os.fspath(mano_dir)
     _check_hand(readable[0][1]["hand"], where)
-    files = [path for path, _ in readable]
+    items = [item for item, _ in readable]
     if planned is not None:
-        planned(len(files))
+        planned(len(items))
     job = functools.partial(_represent_file, seed=seed, mano_dir=where, stages=stages)
-    results = run_jobs(job, files, workers, progress, label=lambda p: p.name)
+    results = run_jobs(job, items, workers, progress, label=_name)
     used: list[dict[str, Any]] = []
-    for path, outcome in zip(files, results.outcomes, strict=True):
+    for item, outcome in zip(items, results.outcomes, strict=True):
         if not isinstance(outcome, dict):  # a job that raised: say why, go on
-            skipped.append({"file": path.name, "reason": str(outcome.message)})
+            skipped.append({"file": _name(item), "reason": str(outcome.message)})
         elif "skipped" in outcome:
-            skipped.append({"file": path.name, "reason": outcome["skipped"]})
+            skipped.append({"file": _name(item), "reason": outcome["skipped"]})
         elif used and len(outcome["stages"]) != len(used[0]["stages"]):
             here, there = len(outcome["stages"]), len(used[0]["stages"])
             reason = f"{here} stages found where the first sequence had {there}"
-            skipped.append({"file": path.name, "reason": reason})
+            skipped.append({"file": _name(item), "reason": reason})
         else:
             used.append(outcome)
     if not used:
         reasons = "; ".join(f"{s['file']}: {s['reason']}" for s in skipped[:3])
         raise InvalidInputError(f"no motion could be represented ({reasons})")
     shapes: dict[int, int] = {}
-    for item in used:
-        shapes.setdefault(item["shape_key"], len(shapes))
-    objects = {item["shape_key"]: item["object"] for item in used}
+    for record in used:
+        shapes.setdefault(record["shape_key"], len(shapes))
+    objects = {record["shape_key"]: record["object"] for record in used}
     points = np.stack(
         [
             surface_condition(objects[key], _sequence_seed(seed, f"instance {row}"))
@@ -279,10 +335,10 @@ def preprocess(
         ]
     )
     arrays: dict[str, np.ndarray] = {
-        name: np.stack([item["arrays"][name] for item in used]) for name in _PER_SEQUENCE
+        name: np.stack([record["arrays"][name] for record in used]) for name in _PER_SEQUENCE
     }
     arrays["even_times"] = np.linspace(0.0, 1.0, REPRESENTATION_TIME_SAMPLES)
-    arrays["instance"] = np.array([shapes[item["shape_key"]] for item in used])
+    arrays["instance"] = np.array([shapes[record["shape_key"]] for record in used])
     arrays["points"] = points.astype(np.float32)
     arrays["npcs_lower"] = np.stack(
         [np.stack([p.normalization.lower for p in objects[k].parts]) for k in shapes]
@@ -309,7 +365,7 @@ def preprocess(
             "stages": stages,
         },
         "sequences": [
-            {"file": item["file"], **found.labels.get(item["file"], {})} for item in used
+            {"file": record["file"], **found.labels.get(record["file"], {})} for record in used
         ],
         "skipped": skipped,
     }

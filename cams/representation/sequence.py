@@ -17,7 +17,7 @@ import numpy as np
 
 from cams.constants import REPRESENTATION_SURFACE_POINTS, REPRESENTATION_TIME_SAMPLES
 from cams.errors import InvalidInputError
-from cams.motion import Motion, posed_hand
+from cams.motion import Motion, detected_stage_names, posed_hand
 from cams.objects.model import ArticulatedObject
 from cams.representation.encode import (
     ContactTargets,
@@ -27,7 +27,7 @@ from cams.representation.encode import (
     sample_stage,
     tip_distances,
 )
-from cams.representation.stages import detected_stage_names, stages_from_motion
+from cams.representation.stages import stages_from_motion
 from cams.rotations import axis_angle_to_matrix, matrix_to_rotation_6d
 
 __all__ = ["Seed", "SequenceRepresentation", "represent_motion", "surface_condition"]

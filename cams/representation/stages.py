@@ -19,7 +19,7 @@ from cams.constants import MOTION_FPS, REPRESENTATION_CONTACT_DISTANCE, STAGE_RE
 from cams.errors import InvalidInputError
 from cams.objects.model import ArticulatedObject
 
-__all__ = ["detected_stage_names", "stages_from_motion"]
+__all__ = ["stages_from_motion"]
 
 
 def _part_speeds(obj: ArticulatedObject, part_poses: np.ndarray, fps: float) -> np.ndarray:
@@ -64,8 +64,3 @@ def stages_from_motion(
     if boundaries[-1] < frames - 1:
         boundaries.append(frames - 1)
     return np.array(boundaries, dtype=np.int64)
-
-
-def detected_stage_names(count: int) -> tuple[str, ...]:
-    """Names of ``count`` detected stages: the approach, then the movements in order."""
-    return ("approach", *(f"movement {k}" for k in range(1, count)))

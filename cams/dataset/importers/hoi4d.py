@@ -122,9 +122,8 @@ from cams.dataset.importers.common import (
 from cams.errors import CamsError, InvalidInputError
 from cams.io.meshfile import read_mesh_file
 from cams.io.unpickle import ARRAY_GLOBALS, read_pickle_file
-from cams.motion import HandSpec, Motion
+from cams.motion import HandSpec, Motion, detected_stage_names
 from cams.objects.model import CATEGORIES, ArticulatedObject, Joint, Part
-from cams.representation.stages import detected_stage_names
 from cams.rotations import axis_angle_to_matrix, interpolate_rotation, matrix_to_axis_angle
 
 __all__ = [

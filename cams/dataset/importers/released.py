@@ -54,7 +54,7 @@ corrupt zip, a truncated pickle and torch's legacy (pre-1.6, non-zip) files.
 - Stages: ``stage_partition`` clipped to ``[0, N - 1]``, which must rise strictly. Frames
   before its first and after its last index are left out (the motion format's stages span
   the whole motion). Stage names are the category's task stages (its example goal file's)
-  when the count matches, else :func:`cams.representation.stages.detected_stage_names`.
+  when the count matches, else :func:`cams.motion.detected_stage_names`.
 - Bad sequences are skipped, each with one sentence in ``Imported.skipped``: a missing key,
   a wrong shape, a frame count that disagrees with ``length``, a missing or non-finite frame
   before the end, a rotation that is not one, a mesh CAMS cannot use, a part that never
@@ -86,7 +86,7 @@ from cams.dataset.importers.common import (
 )
 from cams.errors import CamsError, InvalidInputError, ModelFileError
 from cams.io.unpickle import ARRAY_GLOBALS, StandIn, restricted_loads, stand_in_class
-from cams.motion import HandSpec, Motion
+from cams.motion import HandSpec, Motion, detected_stage_names
 from cams.objects.examples import TASK_JOINT, example_goal_document
 from cams.objects.model import CATEGORIES, ArticulatedObject, Joint, Part
 from cams.rotations import axis_angle_to_matrix, matrix_to_axis_angle
@@ -608,7 +608,6 @@ def _stage_names(category: str, count: int) -> tuple[str, ...]:
     stages = example_goal_document(category)["stages"]
     if len(stages) == count:  # the category's task: name its stages as the built-in data do
         return tuple(str(s["name"]) for s in stages)
-    from cams.representation.stages import detected_stage_names
 
     return detected_stage_names(count)
 
