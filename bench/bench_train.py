@@ -39,8 +39,8 @@ def main() -> None:
     )  # fmt: skip
     wall = time.perf_counter() - begin
     card = json.loads((out / f"{category}.json").read_text())
-    print(f"{category}: {card['epochs']} epochs in {wall:.0f} s wall "
-          f"({card['seconds'] / card['epochs']:.2f} s an epoch of training and validation)")  # fmt: skip
+    per_epoch = card["seconds"] / card["epochs"]
+    print(f"{category}: {card['epochs']} epochs in {wall:.0f} s wall ({per_epoch:.2f} s an epoch)")
     for key, value in card["validation"].items():
         print(f"  {key}: {value}")
 

@@ -259,9 +259,9 @@ def test_a_run_killed_and_resumed_ends_with_the_uninterrupted_weights(training_f
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     whole = tmp_path / "whole"
     data = load_training_data(training_file)
-    train_planner(data, whole, _cli_settings(6))
+    train_planner(data, whole, _cli_settings(12))
     cut = tmp_path / "cut"
-    proc = subprocess.Popen(_train_command(training_file, cut, 6), env=env, cwd=ROOT,
+    proc = subprocess.Popen(_train_command(training_file, cut, 12), env=env, cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     log = cut / "pliers.csv"
     deadline = time.monotonic() + 120
@@ -272,9 +272,9 @@ def test_a_run_killed_and_resumed_ends_with_the_uninterrupted_weights(training_f
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = len(log.read_text().splitlines()) - 1
-    assert 2 <= done < 6, "the run was not cut in the middle"
+    assert 2 <= done < 12, "the run was not cut in the middle"
     assert not (cut / "pliers.pt").exists()
-    train_planner(data, cut, _cli_settings(6), resume=True)
+    train_planner(data, cut, _cli_settings(12), resume=True)
     a = torch.load(whole / "pliers.pt", weights_only=True)
     b = torch.load(cut / "pliers.pt", weights_only=True)
     assert all(torch.equal(a[k], b[k]) for k in a)
