@@ -363,3 +363,16 @@ def test_bad_settings_are_refused(training_file, tmp_path):
     with pytest.raises(InvalidInputError, match="settings or data"):
         train_planner(data, tmp_path, _settings(epochs=1))
         train_planner(data, tmp_path, _settings(epochs=2, seed=5), resume=True)
+
+
+def test_cams_train_all_trains_the_categories_it_has_data_for(training_file, tmp_path):
+    folder = tmp_path / "data"
+    folder.mkdir()
+    (folder / "pliers.npz").write_bytes(training_file.read_bytes())
+    np.savez(folder / "other.npz", x=np.zeros(2))  # not a training file: passed over
+    args = ["train", "--category", "all", "--data", str(folder), "--out", str(tmp_path / "runs")]
+    result = CliRunner().invoke(app, [*args, "--epochs", "1", "--width", "16", "--batch-size", "2"])
+    assert result.exit_code == 0, result.output
+    assert "skipping laptop: no training file" in result.output
+    assert sorted(p.name for p in (tmp_path / "runs").glob("*.json")) == ["pliers.json"]
+    assert load_planner(tmp_path / "runs" / "pliers.pt", category="pliers")[1]["epochs"] == 1
