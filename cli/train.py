@@ -16,7 +16,6 @@ from cli._options import SeedOpt
 
 #: Exit status for bad input, as click's usage errors.
 _EXIT_BAD_INPUT = 2
-_CATEGORIES = ("laptop", "bucket", "scissors", "pliers", "kettle")
 
 
 def train(
@@ -59,27 +58,30 @@ def train(
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TimeElapsedColumn
 
+    from cams.errors import InvalidInputError
+    from cams.objects import CATEGORIES
     from cams.planner import TrainSettings, load_training_data, planner_widths, train_planner
+    from cams.planner.train import SCHEDULES
     from cams.representation.preprocess import read_training_file
 
-    if category != "all" and category not in _CATEGORIES:
-        print_error(f"unknown category {category!r}; give one of {', '.join(_CATEGORIES)} or all")
+    if category != "all" and category not in CATEGORIES:
+        print_error(f"unknown category {category!r}; give one of {', '.join(CATEGORIES)} or all")
         raise typer.Exit(_EXIT_BAD_INPUT)
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         print_error(f"--device must be cpu or cuda, got {device!r}")
         raise typer.Exit(_EXIT_BAD_INPUT)
-    if schedule not in ("cosine", "constant"):
+    if schedule not in SCHEDULES:
         print_error(f"--schedule must be cosine or constant, got {schedule!r}")
         raise typer.Exit(_EXIT_BAD_INPUT)
     if not data.exists():
         print_error(f"{str(data)!r} does not exist")
         raise typer.Exit(_EXIT_BAD_INPUT)
-    wanted = list(_CATEGORIES) if category == "all" else [category]
+    wanted = list(CATEGORIES) if category == "all" else [category]
     files: dict[str, Path] = {}
     for path in sorted(data.glob("*.npz")) if data.is_dir() else [data]:
         try:
-            found = read_training_file(path)[1]["category"]
-        except Exception:
+            found = read_training_file(path, manifest_only=True)[1]["category"]
+        except InvalidInputError:
             if not data.is_dir():
                 raise
             continue

@@ -23,12 +23,13 @@ from torch import Tensor
 
 from cams.planner.data import Batch, TrainingData
 from cams.planner.model import CamsCvae, PlannerOutput
-from cams.rotations import rotation_6d_to_matrix
+from cams.rotations import angular_displacement, rotation_6d_to_matrix
 
 __all__ = [
     "ModeClassifier",
     "moving_parts",
     "prior_samples",
+    "reconstruct",
     "reconstruction_metrics",
     "valid_samples",
 ]
@@ -38,14 +39,21 @@ _MOVE_DISTANCE, _MOVE_ANGLE = 0.005, 0.05
 
 
 @torch.no_grad()
-def reconstruction_metrics(model: CamsCvae, batch: Batch) -> dict[str, float]:
-    """The reconstruction figures of ``batch`` (module docstring), with z = mu."""
+def reconstruct(model: CamsCvae, batch: Batch) -> tuple[PlannerOutput, Tensor, Tensor]:
+    """Encoder then decoder with z = mu, at the batch's own sample times: the output, mu and
+    the log-variance."""
     model.eval()
-    condition = model.encode_condition(batch.points, batch.goals, batch.start_hand)
-    mu, _ = model.encode_motion(
-        condition, batch.targets, batch.times, batch.start, batch.end, batch.contact, batch.near
-    )
-    out = model.decode(mu, condition, batch.times)
+    noise = torch.zeros(len(batch), model.config.latent_dim, device=batch.targets.device)
+    return model(
+        batch.points, batch.goals, batch.start_hand, batch.targets, batch.times,
+        batch.start, batch.end, batch.contact, batch.near, noise, batch.times,
+    )  # fmt: skip
+
+
+@torch.no_grad()
+def reconstruction_metrics(out: PlannerOutput, batch: Batch) -> dict[str, float]:
+    """The reconstruction figures (module docstring) of ``out``, :func:`reconstruct`'s output
+    for ``batch``."""
     flag = batch.targets[..., 0] > 0.5
     predicted = out.target_logits > 0
     distance = (out.target_positions - batch.targets[..., 1:4]).norm(dim=-1)
@@ -77,8 +85,7 @@ def moving_parts(data: TrainingData) -> np.ndarray:
     """(S, P) bool: the parts whose goal pose changes in each stage in most training sequences."""
     goals = data.arrays["goals"][torch.as_tensor(data.train)].double()  # (N, T, P, 9)
     rotation = rotation_6d_to_matrix(goals[..., :6])
-    turn = rotation[:, :-1].transpose(-1, -2) @ rotation[:, 1:]
-    angle = torch.arccos(((turn.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
+    angle = angular_displacement(rotation[:, :-1], rotation[:, 1:]).norm(dim=-1)
     shift = (goals[:, 1:, :, 6:] - goals[:, :-1, :, 6:]).norm(dim=-1)
     moved = (angle > _MOVE_ANGLE) | (shift > _MOVE_DISTANCE)
     return (moved.double().mean(0) > 0.5).numpy()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import torch
 import torch.nn.functional as F
 from torch import Tensor
 
@@ -59,16 +60,15 @@ def planner_loss(
     position = ((out.target_positions - batch.targets[..., 1:4]) ** 2).sum(-1) * flag
     normal = ((out.target_normals - batch.targets[..., 4:7]) ** 2).sum(-1) * flag
     # Embeddings relative to a stage's start (end) target exist where that target does.
-    start_flag = flag[:, :-1, :, None]  # (B, S, P, 1, 5)
-    end_flag = flag[:, 1:, :, None]
-    start_mask = (start_flag * batch.near)[..., None]
-    end_mask = (end_flag * batch.near)[..., None]
-    tip = ((out.start[..., 12:] - batch.start[..., 12:]) ** 2 * start_mask).flatten(1).mean(1) + (
-        (out.end[..., 12:] - batch.end[..., 12:]) ** 2 * end_mask
-    ).flatten(1).mean(1)
-    directions = ((out.start[..., :12] - batch.start[..., :12]) ** 2 * start_mask).flatten(1).mean(
-        1
-    ) + ((out.end[..., :12] - batch.end[..., :12]) ** 2 * end_mask).flatten(1).mean(1)
+    tip = directions = torch.zeros_like(flagged)
+    for got, true, target_flag in (
+        (out.start, batch.start, flag[:, :-1]),
+        (out.end, batch.end, flag[:, 1:]),
+    ):
+        mask = (target_flag[:, :, :, None] * batch.near)[..., None]  # (B, S, P, K, 5, 1)
+        error = (got - true) ** 2 * mask
+        tip = tip + error[..., 12:].flatten(1).mean(1)
+        directions = directions + error[..., :12].flatten(1).mean(1)
     kl = -0.5 * (1 + log_var - mu**2 - log_var.exp()).mean(dim=1)
     terms = {
         "flags": bce,

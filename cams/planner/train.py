@@ -41,14 +41,17 @@ from cams.planner.evaluate import (
     ModeClassifier,
     moving_parts,
     prior_samples,
+    reconstruct,
     reconstruction_metrics,
     valid_samples,
 )
 from cams.planner.losses import LossWeights, planner_loss
 from cams.planner.model import CamsCvae, PlannerConfig
 
-__all__ = ["TrainSettings", "train_planner"]
+__all__ = ["SCHEDULES", "TrainSettings", "train_planner"]
 
+#: The learning-rate schedules (see :class:`TrainSettings`).
+SCHEDULES = ("cosine", "constant")
 #: Prior samples per test instance for the card's validity and mode figures.
 _PRIOR_SAMPLES = 20
 
@@ -96,17 +99,14 @@ def train_planner(
     settings: TrainSettings,
     resume: bool = False,
     report: Callable[[dict[str, Any]], None] | None = None,
-    stop_after: int | None = None,
 ) -> dict[str, Any]:
     """Train a planner on ``data``; write ``<category>.pt`` / ``.json`` (the checkpoint and its
     card), ``<category>.state.pt`` (to resume) and ``<category>.csv`` (the log) in ``out``.
 
-    ``report`` is called after every epoch with its row of the log. ``stop_after`` ends the
-    run after that many epochs of this call (a resumable stop; the card is written only when
-    all ``settings.epochs`` are done).
+    ``report`` is called after every epoch with its row of the log.
 
     Returns:
-        the card (the last epoch's log row while the run is unfinished).
+        the card.
 
     Raises:
         InvalidInputError: bad settings, an unknown device, or ``resume`` with a state file
@@ -114,7 +114,7 @@ def train_planner(
     """
     if settings.epochs < 1 or settings.batch_size < 1 or settings.points_per_step < 1:
         raise InvalidInputError("epochs, batch size and points per step must be positive")
-    if settings.schedule not in ("cosine", "constant"):
+    if settings.schedule not in SCHEDULES:
         raise InvalidInputError(
             f"schedule must be 'cosine' or 'constant', got {settings.schedule!r}"
         )
@@ -158,10 +158,7 @@ def train_planner(
     events = _event_writer(directory / "tensorboard" / name) if rank == 0 else None
     points = data.arrays["points"].shape[2]
     test_batch = _to(data.batch(data.test), device) if len(data.test) else None
-    done_here = 0
     for epoch in range(first_epoch, settings.epochs):
-        if stop_after is not None and done_here >= stop_after:
-            break
         started = time.perf_counter()
         for group in optimizer.param_groups:
             group["lr"] = _learning_rate(settings, epoch)
@@ -194,17 +191,16 @@ def train_planner(
             torch.nn.utils.clip_grad_value_(model.parameters(), settings.clip_value)
             torch.nn.utils.clip_grad_norm_(model.parameters(), settings.clip_norm)
             optimizer.step()
-            count = len(mine) if share else 0
-            seen += count
-            for key, value in (("loss", total), *terms.items()):
-                sums[key] = sums.get(key, 0.0) + float(value.detach().sum()) * (count > 0)
+            if share:  # a rank's stand-in sample (weight 0) is not part of the epoch's means
+                seen += len(mine)
+                for key, value in (("loss", total), *terms.items()):
+                    sums[key] = sums.get(key, 0.0) + float(value.detach().sum())
         row: dict[str, Any] = {"epoch": epoch + 1, "lr": _learning_rate(settings, epoch)}
         row.update({f"train_{k}": v / max(seen, 1) for k, v in sums.items()})
         if test_batch is not None:
             row.update(_validate(model, test_batch, settings.weights))
         row["seconds"] = time.perf_counter() - started
         history.append(row)
-        done_here += 1
         if rank == 0:
             _write_state(state_path, model, optimizer, epoch + 1, history, identity)
             _write_log(log_path, history)
@@ -217,9 +213,6 @@ def train_planner(
             report(row)
     if events is not None:
         events.close()
-    finished = first_epoch + done_here >= settings.epochs or len(history) >= settings.epochs
-    if not finished:
-        return history[-1] if history else {}
     card = _card(model, data, settings, history)
     if rank == 0:
         save_planner(model, card, directory, name)
@@ -256,15 +249,10 @@ def _event_writer(where: Path) -> Any:
 
 @torch.no_grad()
 def _validate(model: CamsCvae, batch: Batch, weights: LossWeights) -> dict[str, float]:
-    model.eval()
-    noise = torch.zeros(len(batch), model.config.latent_dim, device=batch.targets.device)
-    out, mu, log_var = model(
-        batch.points, batch.goals, batch.start_hand, batch.targets, batch.times,
-        batch.start, batch.end, batch.contact, batch.near, noise, batch.times,
-    )  # fmt: skip
+    out, mu, log_var = reconstruct(model, batch)
     total, _ = planner_loss(out, batch, mu, log_var, weights)
     figures = {"val_loss": float(total.mean())}
-    figures.update({f"val_{k}": v for k, v in reconstruction_metrics(model, batch).items()})
+    figures.update({f"val_{k}": v for k, v in reconstruction_metrics(out, batch).items()})
     return figures
 
 

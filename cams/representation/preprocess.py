@@ -47,7 +47,7 @@ from cams.constants import (
     REPRESENTATION_TIME_SAMPLES,
 )
 from cams.errors import InvalidInputError, MotionFileError
-from cams.motion import Motion
+from cams.motion import Motion, load_motion
 
 #: Suffixes of the released CAMS meta files (``torch.save`` archives).
 _META_SUFFIXES = (".torch", ".pt")
@@ -101,6 +101,10 @@ class Found:
 
 def _name(item: Item) -> str:
     return item.name if isinstance(item, Path) else item[0]
+
+
+def _motion(item: Item) -> Motion:
+    return load_motion(item) if isinstance(item, Path) else item[1]
 
 
 def find_motions(
@@ -179,12 +183,11 @@ def _sequence_seed(seed: int, name: str) -> np.random.SeedSequence:
 
 def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) -> dict[str, Any]:
     """One sequence's arrays and facts (the worker job); a bad one answers why, not arrays."""
-    from cams.motion import load_motion
     from cams.representation.sequence import represent_motion
 
     name = _name(item)
     try:
-        motion = load_motion(item) if isinstance(item, Path) else item[1]
+        motion = _motion(item)
         rep = represent_motion(motion, _sequence_seed(seed, name), mano_dir=mano_dir, stages=stages)
     except (MotionFileError, InvalidInputError, FileNotFoundError, OSError) as err:
         return {"file": name, "skipped": str(err)}
@@ -224,13 +227,11 @@ def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) ->
 def _headers(found: Found) -> tuple[list[tuple[Item, dict[str, Any]]], list[dict[str, str]]]:
     """Each readable sequence's category, hand and stage layout; the unreadable ones (and what
     the importers skipped), with why."""
-    from cams.motion import load_motion
-
     readable: list[tuple[Item, dict[str, Any]]] = []
     unreadable = list(found.skipped)
     for item in found.items:
         try:
-            motion = load_motion(item) if isinstance(item, Path) else item[1]
+            motion = _motion(item)
         except (MotionFileError, OSError) as err:
             unreadable.append({"file": _name(item), "reason": str(err)})
             continue
@@ -404,16 +405,18 @@ def _check_hand(hand: str, mano_dir: str | None) -> None:
 
 
 def read_training_file(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str], manifest_only: bool = False
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The arrays and the manifest of a file :func:`preprocess` wrote (no pickle is read).
+    """The arrays and the manifest of a file :func:`preprocess` wrote (no pickle is read);
+    with ``manifest_only`` no array is inflated but the manifest (the arrays come back empty).
 
     Raises:
         InvalidInputError: the file is not such a file.
     """
     try:
         with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
+            names = ["manifest"] if manifest_only else archive.files
+            arrays = {name: archive[name] for name in names}
         manifest = json.loads(arrays.pop("manifest").tobytes().decode())
     except (OSError, ValueError, KeyError, zlib.error) as err:
         raise InvalidInputError(f"{os.fspath(path)!r} is not a CAMS training file: {err}") from None
