@@ -38,6 +38,7 @@ __all__ = [
     "angular_displacement",
     "axis_angle_to_matrix",
     "compose_pose",
+    "fit_rigid",
     "interpolate_rotation",
     "matrix_to_axis_angle",
     "matrix_to_rotation_6d",
@@ -390,3 +391,15 @@ def pose_to_axis_angle(pose: ArrayT) -> tuple[ArrayT, ArrayT]:
     """
     _, (matrix,) = _prepare((pose, (4, 4), "pose"))
     return matrix_to_axis_angle(matrix[..., :3, :3]), matrix[..., :3, 3]
+
+
+# --------------------------------------------------------------------------- point sets
+def fit_rigid(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation R and translation t minimising sum |R p + t - q|^2 over the point pairs of
+    ``source`` and ``target`` (N, 3) (Kabsch; a proper rotation, never a reflection). numpy
+    only."""
+    a, b = source.mean(axis=0), target.mean(axis=0)
+    u, _, vt = np.linalg.svd((source - a).T @ (target - b))
+    sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    return rotation, b - rotation @ a

@@ -314,3 +314,16 @@ def test_non_numbers_raise_dtype_error(value):
     # Beside a tensor too: the other argument is checked before it joins torch.
     with pytest.raises(DTypeError, match="translation "):
         rot.compose_pose(torch.eye(3), value)
+
+
+def test_fit_rigid_recovers_a_rigid_motion_and_never_reflects():
+    rng = np.random.default_rng(7)
+    points = rng.normal(size=(20, 3))
+    truth = Rotation.random(random_state=3).as_matrix()
+    shift = np.array([0.3, -0.2, 0.1])
+    rotation, translation = rot.fit_rigid(points, points @ truth.T + shift)
+    np.testing.assert_allclose(rotation, truth, atol=1e-12)
+    np.testing.assert_allclose(translation, shift, atol=1e-12)
+    mirrored = points * np.array([1.0, 1.0, -1.0])  # the best fit is a reflection: refused
+    rotation, _ = rot.fit_rigid(points, mirrored)
+    assert np.linalg.det(rotation) > 0

@@ -63,6 +63,7 @@ from cams.objects.generators import generate
 from cams.objects.goals import parse_goals
 from cams.objects.model import CATEGORIES, ArticulatedObject
 from cams.objects.trajectory import ObjectTrajectory, object_trajectory
+from cams.rotations import fit_rigid
 
 __all__ = [
     "GENERATOR_VERSION",
@@ -456,15 +457,6 @@ def _pad_targets(
     return points, normals, weights, facing_weights
 
 
-def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rotation R and translation t minimising sum |R p + t - q|^2 over point pairs."""
-    a, b = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((source - a).T @ (target - b))
-    flip = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
-    rotation = vt.T @ flip @ u.T
-    return rotation, b - rotation @ a
-
-
 def _keyframe_start(
     solver: _Solver, item: _Sequence, k: int
 ) -> tuple[_Track, dict[str, np.ndarray]]:
@@ -495,7 +487,7 @@ def _keyframe_start(
     palm, fingers = -rotation[:, 1], -rotation[:, 0]
     source += [(centre + 0.03 * palm)[None], (centre + 0.03 * fingers)[None]]
     goal += [(goal[0].mean(0) + 0.03 * palm)[None], (goal[0].mean(0) + 0.03 * fingers)[None]]
-    turn, shift = _kabsch(np.concatenate(source), np.concatenate(goal))
+    turn, shift = fit_rigid(np.concatenate(source), np.concatenate(goal))
     start = _Track((turn @ rotation)[None], shift[None], preset[None])
     prior_weights = np.ones((15, 3))
     for j, finger in enumerate(_MANO_FINGER):

@@ -124,7 +124,12 @@ from cams.io.meshfile import read_mesh_file
 from cams.io.unpickle import ARRAY_GLOBALS, read_pickle_file
 from cams.motion import HandSpec, Motion, detected_stage_names
 from cams.objects.model import CATEGORIES, ArticulatedObject, Joint, Part
-from cams.rotations import axis_angle_to_matrix, interpolate_rotation, matrix_to_axis_angle
+from cams.rotations import (
+    axis_angle_to_matrix,
+    fit_rigid,
+    interpolate_rotation,
+    matrix_to_axis_angle,
+)
 
 __all__ = [
     "CATEGORY_FOLDERS",
@@ -656,7 +661,7 @@ def _align_from_cad(objs: Path, stems: Sequence[str], aligned: np.ndarray) -> np
         return None
     if whole.shape != aligned.shape:
         return None
-    rotation, shift = _kabsch(whole, aligned)
+    rotation, shift = fit_rigid(whole, aligned)
     error = np.abs(whole @ rotation.T + shift - aligned).max()
     size = float(np.ptp(aligned, axis=0).max())
     if not error <= 1e-4 + 1e-3 * size:  # not rigid (rescaled, or other vertices)
@@ -664,15 +669,6 @@ def _align_from_cad(objs: Path, stems: Sequence[str], aligned: np.ndarray) -> np
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rotation, shift
     return out
-
-
-def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rotation and shift that best map ``source`` (N, 3) onto ``target`` (N, 3)."""
-    a, b = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((source - a).T @ (target - b))
-    sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
-    return rotation, b - rotation @ a
 
 
 def _vector(value: Any) -> np.ndarray | None:
