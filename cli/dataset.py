@@ -208,10 +208,10 @@ def filmstrips(
 ) -> None:
     """Render the first sequence of each category's grasp mode in DIR as a filmstrip: six
     frames, hand and object (PNG, CATEGORY-MODE.png)."""
-    from cams.dataset.filmstrip import filmstrip
     from cams.dataset.storage import read_manifest
     from cams.motion import load_motion
     from cams.viz import write_png
+    from cams.viz.filmstrip import filmstrip
 
     seen: dict[tuple[str, str], str] = {}
     for record in read_manifest(folder)["sequences"]:

@@ -1,5 +1,5 @@
 """The built-in demonstration dataset: grasp modes as data, the per-sequence generator,
-storage (motion files and a manifest, resumable), human-likeness measurements, filmstrips.
+storage (motion files and a manifest, resumable), human-likeness measurements.
 
 - :mod:`cams.dataset.grasp_modes`: the mode files (cams/data/grasp_modes/), their loader and
   the matching of a mode's contact templates onto an instance;
@@ -9,7 +9,7 @@ storage (motion files and a manifest, resumable), human-likeness measurements, f
   manifest, ``resume``;
 - :mod:`cams.dataset.quality`: joint limits, pad angles, self-penetration, accelerations,
   moving without contact;
-- :mod:`cams.dataset.filmstrip`: six frames of a sequence as a PNG.
+- filmstrips of a sequence: :mod:`cams.viz.filmstrip`.
 
 Importing this package imports nothing heavy; each module imports torch and the engine when
 its functions run.

@@ -53,7 +53,6 @@ from cams.constants import (
     DATASET_PAD_FACING,
     DATASET_REACH,
     DATASET_START_TURN,
-    FIT_PENETRATION_MARGIN,
 )
 from cams.dataset.grasp_modes import ContactTargets, GraspMode, instantiate, load_grasp_modes
 from cams.errors import InvalidInputError
@@ -207,32 +206,10 @@ def _one_torch_thread() -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-@functools.cache
 def _rig(kind: str, mano_dir: str | None) -> Any:
-    from cams.fitting import HandRig
-    from cams.hand import create_hand_model
+    from cams.fitting import shared_rig
 
-    return HandRig(create_hand_model(kind, mano_dir=mano_dir))
-
-
-@functools.cache
-def _table() -> Any:
-    """The table as an engine mesh: a 4 m x 4 m slab whose top lies the fitting's penetration
-    margin below z = 0, so that a hand pushed out to the margin may rest on z = 0."""
-    from cams.geometry import Mesh
-
-    x = np.array([-2.0, 2.0])
-    top = -FIT_PENETRATION_MARGIN
-    corners = np.array([[a, b, c] for c in (top - 0.1, top) for b in x for a in x])
-    # Corners k = 4 c + 2 b + a; outward triangles of the box.
-    faces = np.array(
-        [
-            [0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6],
-            [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3],
-            [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5],
-        ]
-    )  # fmt: skip
-    return Mesh(corners, faces)
+    return shared_rig(kind, mano_dir)
 
 
 def _mode(category: str, name: str, folder: str | None) -> GraspMode:
@@ -258,17 +235,6 @@ def _hand_shape(kind: str, rig: Any, rng: np.random.Generator, jitter: float) ->
     if kind == "builtin":
         return np.array([rng.uniform(-jitter, jitter)])
     return np.clip(rng.normal(0.0, jitter, size=count), -2.0, 2.0)
-
-
-def _palm_rotation(palm: np.ndarray, fingers: np.ndarray) -> np.ndarray:
-    """The hand's global rotation whose palm faces ``palm`` and fingers point ``fingers``.
-
-    The hand models' palm faces -y and their fingers point -x (right hand: thumb +z).
-    """
-    palm = palm / np.linalg.norm(palm)
-    fingers = fingers - (fingers @ palm) * palm
-    fingers /= np.linalg.norm(fingers)
-    return np.stack([-fingers, -palm, np.cross(fingers, palm)], axis=1)
 
 
 def _curl_angles(curl: np.ndarray) -> np.ndarray:
@@ -306,11 +272,13 @@ class _Solver:
     def __init__(self, rig: Any, shapes: list[np.ndarray], obj: ArticulatedObject) -> None:
         import torch
 
+        from cams.fitting.table import table_mesh
+
         self.torch = torch
         self.rig = rig
         dtype = rig.model.v_template.dtype
         self.shapes = torch.as_tensor(np.stack(shapes), dtype=dtype)
-        self.meshes = [*obj.engine_meshes(), _table()]
+        self.meshes = [*obj.engine_meshes(), table_mesh()]
         self.lower = rig.lower.double().numpy()
         self.upper = rig.upper.double().numpy()
 
@@ -468,11 +436,12 @@ def _keyframe_start(
     target's normal, reversed; the palm's facing and the fingers' direction from the mode keep
     the rotation determined with a single contact.
     """
+    from cams.hand.anatomy import palm_rotation
     from cams.hand.model import FINGERS
 
     mode, part_poses = item.mode, item.poses[item.grasp]
     anchor_pose = part_poses[item.anchor]
-    rotation = _palm_rotation(
+    rotation = palm_rotation(
         anchor_pose[:3, :3] @ mode.palm_normal, anchor_pose[:3, :3] @ mode.palm_fingers
     )
     preset = _curl_angles(mode.curl)

@@ -28,7 +28,14 @@ from cams.fitting.bounded import (
     matrix_to_angles,
     relaxed_angles,
 )
-from cams.fitting.rig import FINGER_JOINTS_21, HandRig, RestHand, RigOutput, anatomical_rotations
+from cams.fitting.rig import (
+    FINGER_JOINTS_21,
+    HandRig,
+    RestHand,
+    RigOutput,
+    anatomical_rotations,
+    shared_rig,
+)
 from cams.fitting.solver import (
     FitResult,
     FitTargets,
@@ -59,5 +66,6 @@ __all__ = [
     "initial_variables",
     "matrix_to_angles",
     "relaxed_angles",
+    "shared_rig",
     "variables_to_pose",
 ]

@@ -14,6 +14,8 @@ Fingers are in CAMS order (thumb, index, middle, ring, little); positions in met
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass
 
 import torch
@@ -23,7 +25,14 @@ from cams.errors import InvalidInputError
 from cams.hand.anatomy import anatomical_frames, anatomical_rotations, joint_limits
 from cams.hand.model import FINGER_JOINTS, FINGERS, HandModel, RestHand
 
-__all__ = ["FINGER_JOINTS_21", "HandRig", "RestHand", "RigOutput", "anatomical_rotations"]
+__all__ = [
+    "FINGER_JOINTS_21",
+    "HandRig",
+    "RestHand",
+    "RigOutput",
+    "anatomical_rotations",
+    "shared_rig",
+]
 
 #: Per finger (CAMS order), its MCP, PIP, DIP and tip indices in the 21-joint order.
 FINGER_JOINTS_21 = tuple(tuple(1 + 4 * f + k for k in range(4)) for f in range(len(FINGERS)))
@@ -220,3 +229,16 @@ class HandRig:
         """(B, 5, 3) outward unit pad normals from :attr:`RigOutput.rotations` (B, 16, 3, 3)."""
         distal = rotations[:, self._distal]
         return (distal @ self.pad_rest_normals[..., None])[..., 0]
+
+
+@functools.cache
+def _cached_rig(kind: str, mano_dir: str | None) -> HandRig:
+    from cams.hand import create_hand_model
+
+    return HandRig(create_hand_model(kind, mano_dir=mano_dir))
+
+
+def shared_rig(kind: str = "builtin", mano_dir: str | os.PathLike[str] | None = None) -> HandRig:
+    """The right hand's rig of model ``kind`` ("builtin" or "mano"), built once per process
+    (its model is :attr:`HandRig.model`; do not change either)."""
+    return _cached_rig(kind, None if mano_dir is None else os.fspath(mano_dir))

@@ -15,6 +15,7 @@ limits mean the same motion on both hands.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -31,6 +32,7 @@ __all__ = [
     "fist_angles",
     "fist_pose",
     "joint_limits",
+    "palm_rotation",
 ]
 
 #: (twist, spread, bend) limits in degrees of the 15 finger joints, MANO order 1..15 (KailinLi's
@@ -159,3 +161,15 @@ def fist_pose(model: HandModel) -> torch.Tensor:
     angles = fist_angles(dtype, device)[None]
     fingers = angles_to_axis_angle(angles, anatomical_frames(model), model.side)
     return torch.cat([torch.zeros(1, 3, dtype=dtype, device=device), fingers], dim=1)
+
+
+def palm_rotation(palm: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+    """The hand's global rotation (3, 3) whose palm faces ``palm`` and whose straight fingers
+    point ``fingers`` (world unit vectors; ``fingers`` is made perpendicular to ``palm``).
+
+    The hand models' palm faces -y and their fingers point -x (right hand: thumb +z).
+    """
+    palm = palm / np.linalg.norm(palm)
+    fingers = fingers - (fingers @ palm) * palm
+    fingers = fingers / np.linalg.norm(fingers)
+    return np.stack([-fingers, -palm, np.cross(fingers, palm)], axis=1)

@@ -16,6 +16,7 @@ from cams.representation.encode import (
 )
 from cams.representation.sequence import (
     SequenceRepresentation,
+    planner_condition,
     represent_motion,
     surface_condition,
 )
@@ -28,6 +29,7 @@ __all__ = [
     "decode_fingers",
     "finger_embeddings",
     "flags_of",
+    "planner_condition",
     "represent_motion",
     "sample_stage",
     "surface_condition",

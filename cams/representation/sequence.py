@@ -30,7 +30,13 @@ from cams.representation.encode import (
 from cams.representation.stages import stages_from_motion
 from cams.rotations import axis_angle_to_matrix, matrix_to_rotation_6d
 
-__all__ = ["Seed", "SequenceRepresentation", "represent_motion", "surface_condition"]
+__all__ = [
+    "Seed",
+    "SequenceRepresentation",
+    "planner_condition",
+    "represent_motion",
+    "surface_condition",
+]
 
 #: What seeds a draw: an int, a numpy SeedSequence or a Generator (used as it is).
 Seed = int | np.random.SeedSequence | np.random.Generator
@@ -98,6 +104,23 @@ def surface_condition(
     return np.stack(out)
 
 
+def planner_condition(
+    first_pose: np.ndarray, transition_poses: np.ndarray, hand_pose: np.ndarray, wrist: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The goal sequence (T, P, 9) and the start hand (54,) as the planner reads them: the
+    parts' poses at the transitions (T, P, 4, 4) and the start hand (48 axis-angle values and
+    the wrist) in the frame of ``first_pose``, the first part's pose in the first frame."""
+    first = np.linalg.inv(first_pose)
+    relative = first @ transition_poses
+    goals = np.concatenate(
+        [matrix_to_rotation_6d(relative[..., :3, :3]), relative[..., :3, 3]], axis=-1
+    )
+    hand_rotation = first[:3, :3] @ axis_angle_to_matrix(hand_pose[:3])
+    start_wrist = first[:3, :3] @ wrist + first[:3, 3]
+    start_hand = np.concatenate([matrix_to_rotation_6d(hand_rotation), start_wrist, hand_pose[3:]])
+    return goals, start_hand
+
+
 def represent_motion(
     motion: Motion,
     seed: Seed,
@@ -155,15 +178,8 @@ def represent_motion(
             contact, near = flags_of(sample_stage(distances[frames], 0, end - start, times))
             flags[kind + "c"][s] = contact.transpose(1, 0, 2)
             flags[kind + "n"][s] = near.transpose(1, 0, 2)
-    first = np.linalg.inv(poses[0, 0])
-    relative = first @ poses[bounds]
-    goals = np.concatenate(
-        [matrix_to_rotation_6d(relative[..., :3, :3]), relative[..., :3, 3]], axis=-1
-    )
-    hand_rotation = first[:3, :3] @ axis_angle_to_matrix(motion.hand_pose[0, :3])
-    wrist = first[:3, :3] @ motion.wrist[0] + first[:3, 3]
-    start_hand = np.concatenate(
-        [matrix_to_rotation_6d(hand_rotation), wrist, motion.hand_pose[0, 3:]]
+    goals, start_hand = planner_condition(
+        poses[0, 0], poses[bounds], motion.hand_pose[0], motion.wrist[0]
     )
     return SequenceRepresentation(
         targets=targets,

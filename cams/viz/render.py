@@ -92,7 +92,12 @@ def render(
         # Two-sided Lambert shading with an ambient floor: open meshes still read well.
         shade = 0.25 + 0.75 * np.abs(normals @ light)
         colors = np.clip(np.asarray(shape.color)[None] * shade[:, None], 0, 1)
-        for f in np.flatnonzero(keep):
+        faces = np.flatnonzero(keep)
+        span = np.maximum(np.ptp(px[tri[faces]], axis=1), np.ptp(py[tri[faces]], axis=1))
+        small = faces[span < _SMALL_TRIANGLE - 1]
+        _fill_small_triangles(px[tri[small]], py[tri[small]], view[tri[small], 2],
+                              colors[small], image, depth)  # fmt: skip
+        for f in faces[span >= _SMALL_TRIANGLE - 1]:
             _fill_triangle(px[tri[f]], py[tri[f]], view[tri[f], 2], colors[f], image, depth)
     return (image * 255 + 0.5).astype(np.uint8)
 
@@ -121,6 +126,62 @@ def render_states(
     return images
 
 
+#: Triangles whose bounding box spans fewer pixels than this are filled all at once.
+_SMALL_TRIANGLE = 8
+
+
+def _barycentric(
+    x: np.ndarray, y: np.ndarray, gx: np.ndarray, gy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Barycentric weights of pixel centres (gx, gy) in triangles (x, y: (..., 3), the pixel
+    arrays broadcast against x[..., 0]) and whether each pixel is inside."""
+    area = (x[..., 1] - x[..., 0]) * (y[..., 2] - y[..., 0]) - (x[..., 2] - x[..., 0]) * (
+        y[..., 1] - y[..., 0]
+    )
+    area = np.where(np.abs(area) < 1e-12, np.nan, area)
+    w0 = ((x[..., 1] - gx) * (y[..., 2] - gy) - (x[..., 2] - gx) * (y[..., 1] - gy)) / area
+    w1 = ((x[..., 2] - gx) * (y[..., 0] - gy) - (x[..., 0] - gx) * (y[..., 2] - gy)) / area
+    w2 = 1.0 - w0 - w1
+    return w0, w1, w2, (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+
+
+def _fill_small_triangles(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    colors: np.ndarray,
+    image: np.ndarray,
+    depth: np.ndarray,
+) -> None:
+    """Fill triangles (N, 3) that fit in a _SMALL_TRIANGLE-pixel square, all at once: the
+    same pixels and depths as :func:`_fill_triangle` one by one (the nearest fragment wins)."""
+    if len(x) == 0:
+        return
+    height, width = depth.shape
+    step = np.arange(_SMALL_TRIANGLE)
+    left = np.floor(x.min(axis=1)).astype(np.int64)[:, None, None]
+    top = np.floor(y.min(axis=1)).astype(np.int64)[:, None, None]
+    cx, cy = left + step[None, None, :], top + step[None, :, None]  # (N, S, S) pixels
+    w0, w1, w2, inside = _barycentric(x[:, None, None, :], y[:, None, None, :], cx + 0.5, cy + 0.5)
+    inside &= (cx >= 0) & (cx < width) & (cy >= 0) & (cy < height)
+    face, row, col = np.nonzero(inside)
+    pixel = cy[face, row, 0] * width + cx[face, 0, col]
+    fragment_z = (
+        w0[face, row, col] * z[face, 0] + w1[face, row, col] * z[face, 1]
+        + w2[face, row, col] * z[face, 2]
+    )  # fmt: skip
+    # The nearest fragment of each pixel, then the depth test against what is drawn.
+    order = np.lexsort((fragment_z, pixel))
+    pixel, fragment_z, face = pixel[order], fragment_z[order], face[order]
+    first = np.ones(len(pixel), dtype=bool)
+    first[1:] = pixel[1:] != pixel[:-1]
+    pixel, fragment_z, face = pixel[first], fragment_z[first], face[first]
+    flat_depth, flat_image = depth.reshape(-1), image.reshape(-1, 3)
+    nearer = fragment_z < flat_depth[pixel]
+    flat_depth[pixel[nearer]] = fragment_z[nearer]
+    flat_image[pixel[nearer]] = colors[face[nearer]]
+
+
 def _fill_triangle(
     x: np.ndarray,
     y: np.ndarray,
@@ -134,14 +195,8 @@ def _fill_triangle(
     y0, y1 = max(int(np.floor(y.min())), 0), min(int(np.ceil(y.max())), height - 1)
     if x0 > x1 or y0 > y1:
         return
-    area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])
-    if abs(area) < 1e-12:
-        return
     gx, gy = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
-    w0 = ((x[1] - gx) * (y[2] - gy) - (x[2] - gx) * (y[1] - gy)) / area
-    w1 = ((x[2] - gx) * (y[0] - gy) - (x[0] - gx) * (y[2] - gy)) / area
-    w2 = 1.0 - w0 - w1
-    inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+    w0, w1, w2, inside = _barycentric(x, y, gx, gy)
     if not inside.any():
         return
     z_pix = w0 * z[0] + w1 * z[1] + w2 * z[2]

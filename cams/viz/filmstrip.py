@@ -1,4 +1,4 @@
-"""Filmstrips: a few frames of a demonstration, hand and object, rendered headless (PNG)."""
+"""Filmstrips: a few frames of a motion, hand and object, rendered headless (PNG)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 from cams.motion import Motion, hand_vertices
 from cams.viz.render import PART_COLORS, Camera, Shape, contact_sheet, render
 
-__all__ = ["HAND_COLOR", "VIEWS", "filmstrip", "filmstrip_frames"]
+__all__ = ["HAND_COLOR", "VIEWS", "filmstrip", "filmstrip_frames", "scene_frames"]
 
 #: The hand's colour in pictures (RGB in [0, 1]).
 HAND_COLOR = (0.93, 0.76, 0.65)
@@ -35,12 +35,13 @@ def filmstrip_frames(motion: Motion, count: int = 6) -> np.ndarray:
     return np.unique(np.round(np.concatenate([before, after])).astype(np.int64))
 
 
-def filmstrip(
-    motion: Motion, frames: np.ndarray | None = None, camera: Camera | None = None
-) -> np.ndarray:
-    """(H, W, 3) uint8: the hand and the object at ``frames`` (default
-    :func:`filmstrip_frames`), side by side, with one framing and the table under them."""
-    frames = filmstrip_frames(motion) if frames is None else np.asarray(frames)
+def scene_frames(
+    motion: Motion, frames: np.ndarray, camera: Camera | None = None, size: int = _SIZE
+) -> list[np.ndarray]:
+    """(size, size, 3) uint8 images of the hand and the object at ``frames``, with one
+    framing (the object and the hand near it: the start hand may be far away) and the table
+    under them."""
+    frames = np.asarray(frames)
     hands = hand_vertices(motion)[frames]
     faces = _hand_faces(motion)
     obj = motion.object
@@ -52,10 +53,10 @@ def filmstrip(
             for i, (p, pose) in enumerate(zip(obj.parts, poses, strict=True))
         ]
         scenes.append([*parts, Shape(hands[k], faces, HAND_COLOR)])
-    # Framed on the object and the hand near it: the start hand may be far away.
     near = np.concatenate([s.vertices for scene in scenes for s in scene[:-1]])
-    grasped = np.concatenate([scene[-1].vertices for scene in scenes[2:]])
-    everything = np.concatenate([near, grasped])
+    grasp = int(motion.stage_boundaries[1]) if len(motion.stage_boundaries) > 2 else 0
+    held = [scene[-1].vertices for scene, t in zip(scenes, frames, strict=True) if t >= grasp]
+    everything = np.concatenate([near, *held])
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     pad = 0.15 * float((hi - lo)[:2].max())
     table = Shape(
@@ -65,7 +66,16 @@ def filmstrip(
         (0.93, 0.93, 0.9),
     )  # fmt: skip
     view = camera or Camera(direction=VIEWS.get(obj.category, (-0.5, 1.0, -0.75)))
-    images = [render([table, *scene], view, (_SIZE, _SIZE), fit=everything) for scene in scenes]
+    return [render([table, *scene], view, (size, size), fit=everything) for scene in scenes]
+
+
+def filmstrip(
+    motion: Motion, frames: np.ndarray | None = None, camera: Camera | None = None
+) -> np.ndarray:
+    """(H, W, 3) uint8: the hand and the object at ``frames`` (default
+    :func:`filmstrip_frames`), side by side (:func:`scene_frames`)."""
+    frames = filmstrip_frames(motion) if frames is None else np.asarray(frames)
+    images = scene_frames(motion, frames, camera)
     return contact_sheet(images, columns=len(images))
 
 

@@ -1,0 +1,343 @@
+"""The synthesizer's two fits, on :mod:`cams.fitting` (the dataset generator's fitting layer).
+
+**Start.** Frame 0 is the start hand H0 and stays fixed. At every frame where some finger has
+a target, the relaxed hand is placed rigidly (Kabsch) onto the joints its targets imply (the
+tip, and along each decoded direction the DIP, PIP, MCP and wrist at the relaxed hand's
+distances); between H0 and the first such frame the wrist follows a minimum-jerk path and the
+rotation the geodesic. The released code starts every frame at H0 and needs 2,000 Adam steps
+to travel; from here a few hundred do.
+
+**Stage 1** (the finger embeddings): per frame, finger and part, the tip target
+``R (c + offset) + t`` and the four direction targets, from the embedding relative to the
+stage's start target and from the one relative to its end target, blended ``(1 - tau, tau)``
+where both targets exist (1 for the one that does), gated by ``f_n >= 0.5``; fingers near two
+parts take the weighted mean. The released weights (:meth:`FitWeights.stage1`).
+
+**Stage 2** (contact and penetration): where ``f_c >= 0.8`` and the finger has a target (the
+stage start's in the first half of the stage if it has one, else the end's), its tip segment
+is drawn to the target's patch (the released 2 mm Gaussian attraction); every hand vertex is
+pushed out of the parts and the table along the engine's signed distance; the wrist is kept
+near stage 1's, the joints smooth; in rounds of rising smoothness, as released. CAMS- (the
+paper's ablation) runs stage 2 without the attraction.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cams.errors import InvalidInputError
+from cams.objects.model import ArticulatedObject
+from cams.synthesis.plan import Plan
+
+if TYPE_CHECKING:
+    from cams.fitting import HandRig
+
+__all__ = ["SynthesisSettings", "Track", "contact_targets", "finger_targets", "synthesize_hand"]
+
+#: Stage 1 gates a finger's targets with f_n at this probability (the released 0.5).
+NEAR_GATE = 0.5
+#: Stage 2 draws a finger to its patch from this f_c probability on (the released 0.8).
+CONTACT_GATE = 0.8
+
+
+@dataclass(frozen=True)
+class SynthesisSettings:
+    """How hard the synthesizer works, and its stage-2 weights beyond the released ones.
+
+    Attributes:
+        stage1_steps: Adam steps of stage 1 (the released code: 2,000 from H0 everywhere).
+        stage1_lr: its learning rate (the released 0.05).
+        stage2_rounds: the smoothness coefficient of each stage-2 round (released:
+            1, 1, 10, 10, 500, 500).
+        stage2_steps: Adam steps per round (released: 500).
+        stage2_lr: its learning rate (the released 0.01).
+        penetration: weight of the signed-distance push-out (m^-2).
+        self_penetration: weight of the fingers kept out of each other and the palm (m^-2).
+        contact: weight of the patch attraction (the released 80; 0 for CAMS-).
+    """
+
+    stage1_steps: int = 200
+    stage1_lr: float = 0.05
+    stage2_rounds: tuple[float, ...] = (1.0, 10.0, 100.0)
+    stage2_steps: int = 60
+    stage2_lr: float = 0.01
+    penetration: float = 3000.0
+    self_penetration: float = 1e5
+    contact: float = 80.0
+
+    def __post_init__(self) -> None:
+        for name in ("stage1_steps", "stage2_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidInputError(f"{name} must be a whole number >= 0, got {value!r}")
+        for name in ("stage1_lr", "stage2_lr"):
+            if not getattr(self, name) > 0:
+                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not all(s >= 0 for s in self.stage2_rounds):
+            raise InvalidInputError("stage2_rounds must be smoothness coefficients >= 0")
+
+
+@dataclass
+class Track:
+    """A hand sequence in the fits' variables.
+
+    Attributes:
+        rotation: (F, 3, 3) global rotation matrices.
+        wrist: (F, 3) world position of joint 0, metres.
+        angles: (F, 15, 3) anatomical finger angles, radians.
+    """
+
+    rotation: np.ndarray
+    wrist: np.ndarray
+    angles: np.ndarray
+
+
+def finger_targets(plan: Plan, part_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stage 1's targets: (F, 5, 3) world tips, (F, 5, 4, 3) unit directions (tip to DIP,
+    PIP, MCP, wrist) and (F, 5) weights in [0, 1] (module docstring)."""
+    from cams.representation import decode_fingers
+
+    frames, parts = part_poses.shape[:2]
+    stage, tau = plan.stage, plan.tau[:, None]
+    tips = np.zeros((frames, 5, 3))
+    directions = np.zeros((frames, 5, 4, 3))
+    total = np.zeros((frames, 5))
+    for k in range(parts):
+        at_start = plan.flags[stage, k]  # (F, 5)
+        at_end = plan.flags[stage + 1, k]
+        both = at_start & at_end
+        w_start = np.where(both, 1.0 - tau, at_start.astype(float))
+        w_end = np.where(both, tau, at_end.astype(float))
+        gate = plan.near[:, k] >= NEAR_GATE
+        for weight, embedding, targets in (
+            (w_start, plan.start[:, k], plan.points[stage, k]),
+            (w_end, plan.end[:, k], plan.points[stage + 1, k]),
+        ):
+            w = weight * gate
+            tip, direction = decode_fingers(embedding, targets, part_poses[:, k])
+            tips += w[..., None] * tip
+            directions += w[..., None, None] * direction
+            total += w
+    held = total > 0
+    tips[held] /= total[held][:, None]
+    norm = np.linalg.norm(directions, axis=-1, keepdims=True)
+    directions = np.where(norm > 1e-9, directions / np.maximum(norm, 1e-9), 0.0)
+    return tips, directions, np.minimum(total, 1.0)
+
+
+def contact_targets(
+    plan: Plan, part_poses: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Stage 2's patches in the world: (F, 5, K, 3) points, (F, 5, K) validity, (F, 5, 3)
+    normals and (F, 5) weights (1 where the finger is drawn, module docstring); a finger in
+    contact with two parts is drawn to the one with the larger f_c."""
+    frames, parts = part_poses.shape[:2]
+    k_points = plan.patch_points.shape[-2]
+    points = np.zeros((frames, 5, k_points, 3))
+    valid = np.zeros((frames, 5, k_points), dtype=bool)
+    normals = np.zeros((frames, 5, 3))
+    weights = np.zeros((frames, 5))
+    best = np.full((frames, 5), CONTACT_GATE)
+    stage = plan.stage
+    first_half = plan.tau < 0.5
+    for k in range(parts):
+        at_start, at_end = plan.flags[stage, k], plan.flags[stage + 1, k]
+        use_start = at_start & (first_half[:, None] | ~at_end)
+        which = np.where(use_start, stage[:, None], stage[:, None] + 1)  # (F, 5) transition
+        has = at_start | at_end
+        chosen = has & (plan.contact[:, k] >= best)
+        rows, fingers = np.nonzero(chosen)
+        if len(rows) == 0:
+            continue
+        j = which[rows, fingers]
+        rotation = part_poses[rows, k, :3, :3]
+        shift = part_poses[rows, k, :3, 3]
+        local = plan.patch_points[j, k, fingers]  # (N, K, 3)
+        points[rows, fingers] = np.einsum("nij,nkj->nki", rotation, local) + shift[:, None]
+        valid[rows, fingers] = plan.patch_valid[j, k, fingers]
+        normals[rows, fingers] = np.einsum("nij,nj->ni", rotation, plan.normals[j, k, fingers])
+        weights[rows, fingers] = 1.0
+        best[rows, fingers] = plan.contact[rows, k, fingers]
+    return points, valid, normals, weights
+
+
+def _relaxed_joints(rig: HandRig) -> np.ndarray:
+    """(21, 3) the relaxed hand's joints, no global rotation, wrist at the origin."""
+    import torch
+
+    from cams.fitting import relaxed_angles
+
+    dtype = rig.model.v_template.dtype
+    with torch.no_grad():
+        out = rig.pose(
+            rig.rest(),
+            torch.eye(3, dtype=dtype)[None],
+            relaxed_angles(dtype)[None],
+            torch.zeros(1, 3, dtype=dtype),
+            rig.tip_ids[:0],
+        )
+    return out.joints[0].double().numpy()
+
+
+def _start_track(
+    rig: HandRig, start: Track, tips: np.ndarray, directions: np.ndarray, weights: np.ndarray
+) -> Track:
+    """The fits' starting track (module docstring: Start)."""
+    from cams.dataset.sequence import minimum_jerk
+    from cams.fitting import relaxed_angles
+    from cams.rotations import fit_rigid, interpolate_rotation
+
+    frames = len(tips)
+    rest = _relaxed_joints(rig)
+    relaxed = relaxed_angles().double().numpy()
+    placed = np.zeros(frames, dtype=bool)
+    rotation = np.repeat(start.rotation[:1], frames, axis=0)
+    wrist = np.repeat(start.wrist[:1], frames, axis=0)
+    for i in range(1, frames):
+        fingers = np.flatnonzero(weights[i] > 0.25)
+        if len(fingers) == 0:
+            continue
+        source, target = [], []
+        for f in fingers.tolist():
+            tip = 4 + 4 * f
+            chain = np.array([3 + 4 * f, 2 + 4 * f, 1 + 4 * f, 0])
+            lengths = np.linalg.norm(rest[chain] - rest[tip], axis=-1)
+            source += [rest[tip], *rest[chain]]
+            target += [tips[i, f], *(tips[i, f] + lengths[:, None] * directions[i, f])]
+        turn, shift = fit_rigid(np.array(source), np.array(target))
+        rotation[i], wrist[i] = turn, shift  # the rest wrist is the origin
+        placed[i] = True
+    angles = np.repeat(relaxed[None], frames, axis=0)
+    if not placed.any():
+        return Track(rotation, wrist, np.repeat(start.angles[:1], frames, axis=0))
+    ids = np.flatnonzero(placed)
+    first = int(ids[0])
+    # Between placed frames (a finger's gate flickering), the wrist and rotation in between.
+    for a, b in itertools.pairwise(ids):
+        for i in range(a + 1, b):
+            w = (i - a) / (b - a)
+            wrist[i] = (1 - w) * wrist[a] + w * wrist[b]
+            rotation[i] = interpolate_rotation(rotation[a], rotation[b], w)
+    wrist[ids[-1] + 1 :], rotation[ids[-1] + 1 :] = wrist[ids[-1]], rotation[ids[-1]]
+    s = minimum_jerk(np.arange(first + 1) / max(first, 1))
+    for i in range(first):
+        wrist[i] = (1 - s[i]) * start.wrist[0] + s[i] * wrist[first]
+        rotation[i] = interpolate_rotation(start.rotation[0], rotation[first], float(s[i]))
+        angles[i] = (1 - s[i]) * start.angles[0] + s[i] * relaxed
+    rotation[0], wrist[0], angles[0] = start.rotation[0], start.wrist[0], start.angles[0]
+    return Track(rotation, wrist, angles)
+
+
+def _variables(rig: HandRig, track: Track) -> Any:
+    import torch
+
+    from cams.fitting import FitVariables, angles_to_raw
+    from cams.rotations import matrix_to_rotation_6d
+
+    dtype = rig.model.v_template.dtype
+    return FitVariables(
+        rotation=matrix_to_rotation_6d(torch.as_tensor(track.rotation, dtype=dtype))[None],
+        wrist=torch.as_tensor(track.wrist, dtype=dtype)[None],
+        raw=angles_to_raw(torch.as_tensor(track.angles, dtype=dtype), rig.lower, rig.upper)[None],
+    )
+
+
+def synthesize_hand(
+    rig: HandRig,
+    obj: ArticulatedObject,
+    part_poses: np.ndarray,
+    plan: Plan,
+    start: Track,
+    settings: SynthesisSettings,
+    progress: Any = None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, dict[str, float]]]:
+    """The hand's motion for one plan: stage 1 then stage 2 (module docstring).
+
+    Args:
+        rig: the hand's rig.
+        obj: the object; ``part_poses`` (F, P, 4, 4) its motion.
+        plan: the planner's sample, matched onto ``obj``.
+        start: the start hand H0 as a one-frame :class:`Track`.
+        settings: steps, rates and weights.
+        progress: called as ``progress(done, total)`` over all Adam steps.
+
+    Returns:
+        (F, 48) MANO axis-angle poses, (F, 3) wrist positions, and each stage's final loss
+        terms (``{"stage1": {...}, "stage2": {...}}``).
+    """
+    import torch
+
+    from cams.fitting import FitTargets, FitWeights, fit, variables_to_pose
+    from cams.fitting.table import table_mesh
+
+    frames = len(part_poses)
+    tips, directions, weights = finger_targets(plan, part_poses)
+    initial = _start_track(rig, start, tips, directions, weights)
+    fixed = np.zeros((1, frames), dtype=bool)
+    fixed[0, 0] = True
+    total = settings.stage1_steps + settings.stage2_steps * len(settings.stage2_rounds)
+    done = [0]
+
+    def report(step: int, steps: int) -> None:
+        if progress is not None:
+            progress(done[0] + step, total)
+
+    with torch.no_grad():
+        variables = _variables(rig, initial)
+    first = fit(
+        rig,
+        variables,
+        FitTargets(
+            tips=tips[None],
+            tip_weights=weights[None],
+            directions=directions[None],
+            direction_weights=weights[None],
+            fixed_frames=fixed,
+        ),
+        FitWeights.stage1(),
+        steps=settings.stage1_steps,
+        lr=settings.stage1_lr,
+        progress=report,
+    )
+    done[0] += settings.stage1_steps
+    points, valid, normals, contact = contact_targets(plan, part_poses)
+    table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
+    targets = FitTargets(
+        patch_points=points[None],
+        patch_valid=valid[None],
+        patch_normals=normals[None],
+        patch_weights=contact[None],
+        meshes=[*obj.engine_meshes(), table_mesh()],
+        part_poses=np.concatenate([part_poses, table], axis=1)[None],
+        wrist_reference=first.wrist.detach().double().numpy(),
+        fixed_frames=fixed,
+    )
+    current, losses = first, {}
+    for smoothness in settings.stage2_rounds:
+        weights_2 = replace(
+            FitWeights.stage2(smoothness),
+            segment=settings.contact if contact.any() else 0.0,
+            penetration=settings.penetration,
+            self_penetration=settings.self_penetration,
+        )
+        current = fit(
+            rig,
+            current.variables,
+            targets,
+            weights_2,
+            steps=settings.stage2_steps,
+            lr=settings.stage2_lr,
+            progress=report,
+        )
+        done[0] += settings.stage2_steps
+        losses = current.losses
+    pose, wrist = variables_to_pose(rig, current.variables)
+    return (
+        pose[0].double().numpy(),
+        wrist[0].detach().double().numpy(),
+        {"stage1": first.losses, "stage2": losses},
+    )

@@ -1,0 +1,178 @@
+"""Synthesis of one manipulation: object, goals and start hand in, motions out.
+
+``synthesize`` runs the pipeline of the paper: the object's trajectory through the goals
+(:func:`cams.objects.object_trajectory`), ``samples`` prior samples of the category's planner
+matched onto the object (:mod:`cams.synthesis.plan`), and per sample the two fits
+(:mod:`cams.synthesis.optimize`). Every random choice comes from ``seed``: the same inputs and
+seed give the same motions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from cams import __version__
+from cams.errors import InvalidInputError
+from cams.motion import HandSpec, Motion
+from cams.objects.goals import GoalSequence
+from cams.objects.model import ArticulatedObject
+from cams.synthesis.optimize import SynthesisSettings, Track, synthesize_hand
+from cams.synthesis.plan import Plan, sample_plans
+from cams.synthesis.start import StartHand, default_start_hand
+
+__all__ = ["METHODS", "Synthesis", "synthesize"]
+
+#: The methods ``synthesize`` runs: CAMS, and CAMS- (stage 2 without the contact term).
+METHODS = ("cams", "cams-")
+
+#: ``progress(sample, done_steps, total_steps)``.
+SynthesisProgress = Callable[[int, int, int], None]
+
+
+@dataclass(frozen=True)
+class Synthesis:
+    """One synthesized sample.
+
+    Attributes:
+        motion: the motion (hand, object, trajectory), in the scorer's format.
+        plan: the planner's sample it was fitted to.
+        losses: each stage's final loss terms.
+    """
+
+    motion: Motion
+    plan: Plan
+    losses: dict[str, dict[str, float]]
+
+
+@contextlib.contextmanager
+def _torch_threads(count: int | None) -> Iterator[None]:
+    import torch
+
+    before = torch.get_num_threads()
+    if count is not None:
+        torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _start_track(start: StartHand) -> Track:
+    import torch
+
+    from cams.fitting import shared_rig
+    from cams.fitting.bounded import axis_angle_to_angles
+    from cams.hand.anatomy import anatomical_frames
+    from cams.rotations import axis_angle_to_matrix
+
+    model = shared_rig().model
+    angles = axis_angle_to_angles(
+        torch.as_tensor(start.pose[3:], dtype=torch.float64)[None],
+        anatomical_frames(model).double(),
+        "right",
+    ).numpy()
+    rotation = axis_angle_to_matrix(start.pose[:3])[None]
+    return Track(rotation, start.wrist[None].copy(), angles)
+
+
+def synthesize(
+    obj: ArticulatedObject,
+    goals: GoalSequence,
+    start: StartHand | None = None,
+    *,
+    samples: int = 1,
+    seed: int = 0,
+    method: str = "cams",
+    planner: str | os.PathLike[str] | None = None,
+    hand: str = "builtin",
+    mano_dir: str | os.PathLike[str] | None = None,
+    settings: SynthesisSettings | None = None,
+    threads: int | None = None,
+    progress: SynthesisProgress | None = None,
+) -> list[Synthesis]:
+    """Synthesize ``samples`` hand motions that take ``obj`` through ``goals``.
+
+    Args:
+        obj: the object (a procedural instance, a URDF, a mesh).
+        goals: its goal sequence (:func:`cams.objects.load_goals`).
+        start: the start hand H0; :func:`~cams.synthesis.default_start_hand` if None.
+        samples: how many prior samples (each gives one motion).
+        seed: seeds the planner's draws.
+        method: "cams", or "cams-" (stage 2 without the contact term, the paper's ablation).
+        planner: a checkpoint (``.pt`` or ``.json``); the package's one for the category if None.
+        hand: "builtin" or "mano" (which needs MANO's model file, ``mano_dir``).
+        mano_dir: where MANO's model file is (else ``CAMS_MANO_DIR``).
+        settings: the fits' steps and weights.
+        threads: torch threads while it runs (None: torch's default).
+        progress: called as ``progress(sample, done, total)`` over each sample's Adam steps.
+
+    Raises:
+        InvalidInputError: an unknown method or hand, no samples, or a planner that does not
+            fit the goals.
+        ModelFileError: no planner for the category, or one of another category, version or
+            hand model.
+    """
+    from cams.fitting import shared_rig
+    from cams.objects.trajectory import object_trajectory
+    from cams.planner.checkpoint import load_planner
+
+    if method not in METHODS:
+        raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if hand not in ("builtin", "mano"):
+        raise InvalidInputError(f"unknown hand model {hand!r}; choose builtin or mano")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise InvalidInputError(f"samples must be a whole number >= 1, got {samples!r}")
+    settings = settings or SynthesisSettings()
+    if method == "cams-":
+        settings = replace(settings, contact=0.0)
+    model, card = load_planner(planner, category=obj.category, hand=f"{hand} right")
+    trajectory = object_trajectory(obj, goals)
+    poses = trajectory.part_poses
+    if start is None:
+        start = default_start_hand(obj, poses[0])
+    rig = shared_rig(hand, mano_dir)
+    with _torch_threads(threads):
+        plans = sample_plans(
+            model,
+            obj,
+            poses,
+            trajectory.stage_boundaries,
+            start.pose,
+            start.wrist,
+            samples,
+            seed,
+        )
+        out = []
+        for b, plan in enumerate(plans):
+            report: Any = None
+            if progress is not None:
+
+                def report(done: int, total: int, b: int = b) -> None:
+                    progress(b, done, total)
+
+            pose, wrist, losses = synthesize_hand(
+                rig, obj, poses, plan, _start_track(start), settings, report
+            )
+            motion = Motion(
+                hand=HandSpec(hand, "right", np.zeros(rig.model.num_betas)),
+                hand_pose=pose,
+                wrist=wrist,
+                object=obj,
+                part_poses=poses,
+                joint_values=trajectory.joint_values,
+                joint_names=trajectory.joint_names,
+                stage_boundaries=trajectory.stage_boundaries,
+                stage_names=trajectory.stage_names,
+                method=method,
+                seed=seed + b,
+                cams_version=__version__,
+            )
+            out.append(Synthesis(motion, plan, losses))
+    del card
+    return out
