@@ -39,7 +39,15 @@ from typing import Any, Generic, TypeVar
 
 from cams.errors import CamsError, InvalidInputError
 
-__all__ = ["JobError", "JobResults", "available_cores", "job_error", "plan_workers", "run_jobs"]
+__all__ = [
+    "JobError",
+    "JobResults",
+    "available_cores",
+    "job_error",
+    "plan_workers",
+    "run_jobs",
+    "run_on_ray",
+]
 
 In = TypeVar("In")
 Out = TypeVar("Out")
@@ -284,3 +292,64 @@ def _is_torch_allocation_failure(err: Exception) -> bool:
     return isinstance(err, RuntimeError) and (
         "DefaultCPUAllocator" in text or "can't allocate memory" in text
     )
+
+
+def run_on_ray(
+    address: str,
+    fn: Callable[[In], Out],
+    items: Sequence[In],
+    label: Callable[[In], str] = str,
+    received: Callable[[int, Out], None] | None = None,
+) -> list[Out | JobError]:
+    """Run ``fn`` on every input as a Ray task on the cluster at ``address`` (or the Ray this
+    process has started already), one CPU each: the outcomes in input order, as
+    :func:`run_jobs` gives them.
+
+    ``received(index, value)`` is called here, in the driver, as each success comes back (in
+    finishing order): where its files are written, since a cluster's nodes need not share a
+    disk. A task's exception becomes a :class:`JobError` naming its input.
+
+    Raises:
+        InvalidInputError: Ray is not installed, or no cluster answers at ``address``.
+        KeyboardInterrupt: Ctrl-C; the tasks not yet finished are cancelled.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise InvalidInputError(
+            "--ray needs Ray, which is not installed: pip install 'cams[ray]'"
+        ) from None
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, log_to_driver=False)
+        except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError...
+            raise InvalidInputError(f"cannot reach a Ray cluster at {address!r}: {err}") from None
+    # Ray takes a plain function, not a partial: the job travels as an argument.
+    task = ray.remote(num_cpus=1, max_retries=0)(_apply)
+    pending = {task.remote(fn, item): i for i, item in enumerate(items)}
+    outcomes: list[Any] = [None] * len(items)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(ready[0])
+            try:
+                value = ray.get(ready[0])
+            except Exception as err:  # a task's exception arrives wrapped (RayTaskError.cause)
+                cause = getattr(err, "cause", None)
+                outcomes[index] = job_error(
+                    label(items[index]), cause if isinstance(cause, Exception) else err
+                )
+                continue
+            outcomes[index] = value
+            if received is not None:
+                received(index, value)
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    return outcomes
+
+
+def _apply(fn: Callable[[In], Out], item: In) -> Out:
+    """``fn(item)``: the one function Ray tasks run."""
+    return fn(item)

@@ -7,12 +7,12 @@ planner and the engine are imported when the command runs.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from cli._console import plain, print_error, stderr_console
-from cli._options import CategoryOpt, ManoDirOpt, PackageDirOpt, SeedOpt
+from cli._options import CategoryOpt, ManoDirOpt, PackageDirOpt, SeedOpt, WorkersOpt
 
 #: Exit status for bad input, as click's usage errors.
 _EXIT_BAD_INPUT = 2
@@ -62,23 +62,33 @@ def synthesize(
     mano_dir: ManoDirOpt = None,
     category: CategoryOpt = None,
     package_dir: PackageDirOpt = None,
+    effort: Annotated[
+        float,
+        typer.Option(
+            "--effort", min=0.01, max=4.0, help="Fitting steps as a fraction of the defaults."
+        ),
+    ] = 1.0,
     score: Annotated[bool, typer.Option("--score", help="Print each sample's scores.")] = False,
     preview: Annotated[
         bool, typer.Option("--preview/--no-preview", help="Write the GLB, PNG and GIF.")
     ] = True,
+    batch: Annotated[
+        Path | None,
+        typer.Option("--batch", help="A JSON list of requests (object, goals, samples, ...)."),
+    ] = None,
+    workers: WorkersOpt = 0,
+    ray: Annotated[
+        str | None,
+        typer.Option("--ray", metavar="ADDRESS", help="Run a --batch on this Ray cluster."),
+    ] = None,
 ) -> None:
     """Synthesize hand motions that take an object through its goals: the planner's samples,
     then stage 1 (finger embeddings) and stage 2 (contact and penetration). Per sample a
-    motion file, an animated GLB, a PNG filmstrip and a GIF in --out."""
-    import os
-
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
+    motion file, an animated GLB, a PNG filmstrip and a GIF in --out. With --batch, every
+    request of a JSON file, in worker processes (or on a Ray cluster with --ray)."""
     from cams.errors import OutputFileError
-    from cams.objects.examples import example_goal_document
-    from cams.objects.goals import load_goals, parse_goals
-    from cams.objects.resolve import resolve_object
-    from cams.synthesis import METHODS, load_start_hand, synthesize
+    from cams.synthesis import METHODS
+    from cams.synthesis.requests import Request, read_batch
 
     if ablation is not None:
         if ablation != "no-contact":
@@ -88,16 +98,48 @@ def synthesize(
     if method not in METHODS:
         print_error(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
         raise typer.Exit(_EXIT_BAD_INPUT)
-    spec = target or DEFAULT_OBJECT
-    obj = resolve_object(spec, category, package_dir)
-    goal_sequence = (
-        parse_goals(example_goal_document(obj.category), obj)
-        if goals is None
-        else load_goals(goals, obj)
-    )
-    start = None if start_hand is None else load_start_hand(start_hand)
+    if batch is not None:
+        if target is not None:
+            print_error("give an OBJECT or --batch FILE, not both")
+            raise typer.Exit(_EXIT_BAD_INPUT)
+        requests = read_batch(batch)
+    else:
+        requests = [
+            Request(
+                object=target or DEFAULT_OBJECT,
+                goals=None if goals is None else str(goals),
+                start_hand=None if start_hand is None else str(start_hand),
+                samples=samples,
+                seed=seed,
+                method=method,
+                category=category,
+                checkpoint=None if checkpoint is None else str(checkpoint),
+                package_dir=None if package_dir is None else str(package_dir),
+            )
+        ]
     _check_writable(out, OutputFileError)
-    stem = Path(spec).stem if os.path.exists(spec) else spec.replace(":", "-")
+    common = {
+        "hand": hand,
+        "mano_dir": None if mano_dir is None else str(mano_dir),
+        "effort": effort,
+        "preview": preview,
+        "score": score,
+    }
+    if batch is None:
+        outcomes = [_run_one(requests[0], common)]
+    else:
+        outcomes = _run_batch(requests, common, workers, ray)
+    failed = _report(requests, outcomes, out, score)
+    if failed:
+        raise typer.Exit(_EXIT_BAD_INPUT)
+
+
+def _run_one(request: Any, common: dict[str, Any]) -> Any:
+    """One request in this process, with a progress bar per sample."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from cams.synthesis.requests import run_request
+
     with Progress(
         "[progress.description]{task.description}",
         BarColumn(),
@@ -106,26 +148,49 @@ def synthesize(
         console=stderr_console(),
         transient=True,
     ) as bar:
-        tasks = {}
+        tasks: dict[int, Any] = {}
 
         def progress(sample: int, done: int, total: int) -> None:
             if sample not in tasks:
                 tasks[sample] = bar.add_task(f"sample {sample}: fitting", total=total)
             bar.update(tasks[sample], completed=done)
 
-        results = synthesize(
-            obj,
-            goal_sequence,
-            start,
-            samples=samples,
-            seed=seed,
-            method=method,
-            planner=checkpoint,
-            hand=hand,
-            mano_dir=mano_dir,
-            progress=progress,
+        # Bad input in a single request is the user's to fix now: one sentence, exit 2.
+        return run_request(request, progress=progress, **common)
+
+
+def _run_batch(requests: list[Any], common: dict[str, Any], workers: int, ray: str | None) -> Any:
+    """Every request in worker processes (or Ray tasks), each failure kept as a JobError."""
+    import functools
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from cams.jobs import run_jobs, run_on_ray
+    from cams.synthesis.requests import run_request
+
+    job = functools.partial(run_request, **common)
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=stderr_console(),
+        transient=True,
+    ) as bar:
+        task = bar.add_task("synthesizing", total=len(requests))
+        if ray is not None:
+            found = run_on_ray(
+                ray,
+                job,
+                requests,
+                label=lambda r: r.label,
+                received=lambda index, value: bar.advance(task),
+            )
+            return found
+        results = run_jobs(
+            job, requests, workers, lambda name: bar.advance(task), label=lambda r: r.label
         )
-    _write(results, out, stem, preview, score, mano_dir)
+        return list(results.outcomes)
 
 
 def _check_writable(out: Path, error: type[Exception]) -> None:
@@ -140,40 +205,38 @@ def _check_writable(out: Path, error: type[Exception]) -> None:
         raise error(f"cannot write into {str(out)!r}: {err.strerror or err}") from None
 
 
-def _write(
-    results: list, out: Path, stem: str, preview: bool, score: bool, mano_dir: Path | None
-) -> None:
+def _report(requests: list[Any], outcomes: list[Any], out: Path, score: bool) -> int:
+    """Write each sample's files (the motion file last), print the scores or the files and
+    each failure; the number of requests that failed."""
+    from rich.console import Console
     from rich.table import Table
 
-    from cams.metrics import score_sequence
-    from cams.motion import hand_vertices, save_motion
-    from cams.viz.preview import write_previews
+    from cams.io.atomic import write_bytes_atomic
+    from cams.jobs import JobError
 
     table = Table(title="Pen (%) lower is better; Mov and Art higher is better")
-    for column in ("sample", "motion file", "Pen", "Mov", "Art"):
+    for column in ("request", "motion file", "Pen", "Mov", "Art"):
         table.add_column(column, justify="left" if column == "motion file" else "right")
-    for k, result in enumerate(results):
-        motion = result.motion
-        name = out / f"{stem}-{motion.method}-s{motion.seed}"
-        if preview:
-            write_previews(motion, name)
-        # The motion file last: its presence says the sample's outputs are all there.
-        save_motion(motion, f"{name}.npz")
-        if score:
-            found = score_sequence(
-                motion.object,
-                hand_vertices(motion, mano_dir),
-                motion.part_poses,
-                motion.joint_values,
-                motion.joint_names,
-            )
-            art = "N/A" if found.art is None else f"{found.art:.3f}"
+    failed = 0
+    for k, outcome in enumerate(outcomes):
+        if isinstance(outcome, JobError):
+            print_error(outcome.message)
+            failed += 1
+            continue
+        for sample in outcome:
+            for name, data in sample.files.items():
+                write_bytes_atomic(out / name, data)
+            motion_file = out / list(sample.files)[-1]
+            if sample.scores is None:
+                stderr_console().print(plain(f"wrote {motion_file}"), soft_wrap=True)
+                continue
+            s = sample.scores
+            art = "N/A" if s["art"] is None else f"{s['art']:.3f}"
             table.add_row(
-                str(k), plain(f"{name}.npz"), f"{found.pen_percent:.2f}", f"{found.mov:.3f}", art
+                str(k), plain(str(motion_file)), f"{s['pen_percent']:.2f}", f"{s['mov']:.3f}", art
             )
-        else:
-            stderr_console().print(plain(f"wrote {name}.npz"), soft_wrap=True)
     if score:
-        from rich.console import Console
-
         Console().print(table)
+    if failed:
+        print_error(f"{failed} of {len(requests)} requests failed")
+    return failed

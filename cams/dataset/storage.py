@@ -41,7 +41,7 @@ import numpy as np
 from cams import __version__
 from cams.errors import InvalidInputError, ModelFileError, OutputFileError
 from cams.io.atomic import write_bytes_atomic, write_json_atomic
-from cams.jobs import JobError, job_error, run_jobs
+from cams.jobs import JobError, run_jobs, run_on_ray
 
 __all__ = [
     "DATASET_FORMAT",
@@ -348,44 +348,23 @@ def _run_on_ray(
     finished: Callable[[str], None],
     **kwargs: Any,
 ) -> list[list[dict[str, Any]] | JobError]:
-    """Run the instance jobs as Ray tasks on the cluster at ``address`` (or the Ray this
-    process has already started) and write each one's files here as it comes back, motion
-    files first, then their records."""
-    try:
-        import ray
-    except ImportError:
-        raise InvalidInputError(
-            "--ray needs Ray, which is not installed: pip install 'cams[ray]'"
-        ) from None
-    if not ray.is_initialized():
-        try:
-            ray.init(address=address, log_to_driver=False)
-        except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError...
-            raise InvalidInputError(f"cannot reach a Ray cluster at {address!r}: {err}") from None
-    task = ray.remote(num_cpus=1, max_retries=0)(_instance_files)
-    pending = {task.remote(job, **kwargs): i for i, job in enumerate(jobs)}
-    outcomes: list[list[dict[str, Any]] | JobError] = [[] for _ in jobs]
-    try:
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            index = pending.pop(ready[0])
-            label = jobs[index].label
-            try:
-                answer = ray.get(ready[0])
-            except Exception as err:  # a task's exception arrives wrapped (RayTaskError.cause)
-                cause = getattr(err, "cause", None)
-                outcomes[index] = job_error(label, cause if isinstance(cause, Exception) else err)
-                continue
-            for record, data in answer:
-                write_bytes_atomic(folder / record["file"], data)
-                write_json_atomic(_record_path(folder, Path(record["file"]).stem), record)
-            outcomes[index] = [record for record, _ in answer]
-            finished(label)
-    except KeyboardInterrupt:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        raise
-    return outcomes
+    """Run the instance jobs as Ray tasks on the cluster at ``address`` and write each one's
+    files here as it comes back, motion files first, then their records."""
+
+    def received(index: int, answer: list[tuple[dict[str, Any], bytes]]) -> None:
+        for record, data in answer:
+            write_bytes_atomic(folder / record["file"], data)
+            write_json_atomic(_record_path(folder, Path(record["file"]).stem), record)
+        finished(jobs[index].label)
+
+    outcomes = run_on_ray(
+        address,
+        functools.partial(_instance_files, **kwargs),
+        jobs,
+        label=lambda job: job.label,
+        received=received,
+    )
+    return [o if isinstance(o, JobError) else [record for record, _ in o] for o in outcomes]
 
 
 def _instance_jobs(specs: list[Any], done: dict[str, Any]) -> list[_InstanceJob]:

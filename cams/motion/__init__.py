@@ -11,6 +11,7 @@ from cams.motion.format import (
     detected_stage_names,
     hand_vertices,
     load_motion,
+    motion_bytes,
     posed_hand,
     save_motion,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "detected_stage_names",
     "hand_vertices",
     "load_motion",
+    "motion_bytes",
     "posed_hand",
     "save_motion",
 ]

@@ -40,6 +40,7 @@ sentence that names the file.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import zipfile
@@ -76,6 +77,7 @@ __all__ = [
     "detected_stage_names",
     "hand_vertices",
     "load_motion",
+    "motion_bytes",
     "posed_hand",
     "save_motion",
 ]
@@ -223,6 +225,12 @@ def save_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
         OutputFileError: the file cannot be written (a folder in the way, no permission, a full
             disk); no temporary file is left and an old file at ``path`` stays intact.
     """
+    with atomic_write(path, "wb") as f:
+        f.write(motion_bytes(motion))
+
+
+def motion_bytes(motion: Motion) -> bytes:
+    """The bytes of ``motion``'s file (what :func:`save_motion` writes)."""
     obj = motion.object
     arrays: dict[str, np.ndarray] = {
         "format": np.array(MOTION_FORMAT),
@@ -255,8 +263,9 @@ def save_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
     for k, part in enumerate(obj.parts):
         arrays[f"object_part{k}_vertices"] = part.vertices
         arrays[f"object_part{k}_faces"] = part.faces
-    with atomic_write(path, "wb") as f:
-        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
+    return buffer.getvalue()
 
 
 # --------------------------------------------------------------------------- reading

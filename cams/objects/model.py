@@ -9,7 +9,7 @@ at value 0 the child's frame is the joint frame.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -331,6 +331,38 @@ class ArticulatedObject:
             if p.name == name:
                 return p
         raise InvalidInputError(f"unknown part {name!r}; this object has {self.part_names}")
+
+    def aligned_to_rest(self) -> ArticulatedObject:
+        """The same object with each part's frame turned to the root's axes at rest (every
+        joint at 0), origins kept: its motion in the world is unchanged for any joint values.
+
+        A category's canonical spaces (the planner's NPCS) assume its instances share their
+        part frames' axes; a URDF whose lid frame stands upright where the built-in laptops'
+        lies flat would not. Procedural instances are aligned already (this returns an equal
+        object). Vertices become ``A v`` and joints ``origin' = M_p^-1 origin M_c``, ``axis' =
+        A_c axis``, with ``A_k`` part k's rest rotation and ``M_k`` the pose of rotation
+        ``A_k^T``.
+        """
+        rest = self.part_poses({j.name: 0.0 for j in self.revolute_joints}, np.eye(4))
+        turns = {part.name: rest[k, :3, :3] for k, part in enumerate(self.parts)}
+        if all(np.allclose(turn, np.eye(3), atol=1e-12) for turn in turns.values()):
+            return self
+
+        def undo(name: str) -> np.ndarray:
+            pose = np.eye(4)
+            pose[:3, :3] = turns[name].T
+            return pose
+
+        parts = tuple(Part(p.name, p.vertices @ turns[p.name].T, p.faces) for p in self.parts)
+        joints = tuple(
+            replace(
+                j,
+                origin=np.linalg.inv(undo(j.parent)) @ j.origin @ undo(j.child),
+                axis=turns[j.child] @ j.axis,
+            )
+            for j in self.joints
+        )
+        return replace(self, parts=parts, joints=joints)
 
     def part_poses(
         self, joint_values: Mapping[str, float] | None = None, root_pose: np.ndarray | None = None

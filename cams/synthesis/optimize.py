@@ -1,6 +1,6 @@
 """The synthesizer's two fits, on :mod:`cams.fitting` (the dataset generator's fitting layer).
 
-**Start.** Frame 0 is the start hand H0 and stays fixed. At every frame where some finger has
+**Start.** Frame 0 is the start hand H0 and stays fixed. At every frame where two fingers have
 a target, the relaxed hand is placed rigidly (Kabsch) onto the joints its targets imply (the
 tip, and along each decoded direction the DIP, PIP, MCP and wrist at the relaxed hand's
 distances); between H0 and the first such frame the wrist follows a minimum-jerk path and the
@@ -52,22 +52,25 @@ class SynthesisSettings:
         stage1_steps: Adam steps of stage 1 (the released code: 2,000 from H0 everywhere).
         stage1_lr: its learning rate (the released 0.05).
         stage2_rounds: the smoothness coefficient of each stage-2 round (released:
-            1, 1, 10, 10, 500, 500).
+            1, 1, 10, 10, 500, 500, with 500 steps each; with 60 steps a round and the
+            released contact weight the hand stays 2-4 mm off its contacts, and Art falls to
+            0.3-0.8 on the test instances).
         stage2_steps: Adam steps per round (released: 500).
         stage2_lr: its learning rate (the released 0.01).
         penetration: weight of the signed-distance push-out (m^-2).
         self_penetration: weight of the fingers kept out of each other and the palm (m^-2).
-        contact: weight of the patch attraction (the released 80; 0 for CAMS-).
+        contact: weight of the patch attraction (the released 80 takes 3,000 steps to bring
+            the fingers onto their patches; 0 for CAMS-).
     """
 
     stage1_steps: int = 200
     stage1_lr: float = 0.05
-    stage2_rounds: tuple[float, ...] = (1.0, 10.0, 100.0)
+    stage2_rounds: tuple[float, ...] = (1.0, 3.0, 10.0)
     stage2_steps: int = 60
     stage2_lr: float = 0.01
     penetration: float = 3000.0
     self_penetration: float = 1e5
-    contact: float = 80.0
+    contact: float = 1000.0
 
     def __post_init__(self) -> None:
         for name in ("stage1_steps", "stage2_steps"):
@@ -79,6 +82,16 @@ class SynthesisSettings:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if not all(s >= 0 for s in self.stage2_rounds):
             raise InvalidInputError("stage2_rounds must be smoothness coefficients >= 0")
+
+    def scaled(self, effort: float) -> SynthesisSettings:
+        """These settings with every fit's steps times ``effort`` (at least one step each)."""
+        if not 0 < effort <= 4:
+            raise InvalidInputError(f"effort must lie in (0, 4], got {effort!r}")
+        return replace(
+            self,
+            stage1_steps=max(1, round(self.stage1_steps * effort)),
+            stage2_steps=max(1, round(self.stage2_steps * effort)),
+        )
 
 
 @dataclass
@@ -199,7 +212,7 @@ def _start_track(
     wrist = np.repeat(start.wrist[:1], frames, axis=0)
     for i in range(1, frames):
         fingers = np.flatnonzero(weights[i] > 0.25)
-        if len(fingers) == 0:
+        if len(fingers) < 2:  # one finger's joints leave the turn about its axis open
             continue
         source, target = [], []
         for f in fingers.tolist():

@@ -131,7 +131,10 @@ def synthesize(
     settings = settings or SynthesisSettings()
     if method == "cams-":
         settings = replace(settings, contact=0.0)
-    model, card = load_planner(planner, category=obj.category, hand=f"{hand} right")
+    model, _ = load_planner(planner, category=obj.category, hand=f"{hand} right")
+    # The planner's canonical spaces are those of part frames aligned at rest (a URDF's may
+    # stand another way); the object moves the same in the world.
+    obj = obj.aligned_to_rest()
     trajectory = object_trajectory(obj, goals)
     poses = trajectory.part_poses
     if start is None:
@@ -174,5 +177,4 @@ def synthesize(
                 cams_version=__version__,
             )
             out.append(Synthesis(motion, plan, losses))
-    del card
     return out

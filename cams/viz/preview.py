@@ -8,13 +8,12 @@ import os
 import numpy as np
 
 from cams.constants import MOTION_FPS
-from cams.io.atomic import write_bytes_atomic
 from cams.motion import Motion, hand_vertices
 from cams.viz.filmstrip import HAND_COLOR, VIEWS, filmstrip, scene_frames
 from cams.viz.gltf import glb_bytes
-from cams.viz.render import PART_COLORS, Camera, write_png
+from cams.viz.render import PART_COLORS, Camera, png_bytes
 
-__all__ = ["GIF_FRAMES", "motion_glb", "write_gif", "write_previews"]
+__all__ = ["GIF_FRAMES", "gif_bytes", "motion_glb", "preview_files"]
 
 #: Frames of a GIF preview, spread over the motion, and its side in pixels.
 GIF_FRAMES, GIF_SIZE = 24, 240
@@ -37,8 +36,8 @@ def motion_glb(motion: Motion, mano_dir: str | os.PathLike[str] | None = None) -
     )
 
 
-def write_gif(path: str | os.PathLike[str], motion: Motion, frames: int = GIF_FRAMES) -> None:
-    """An animated GIF of ``frames`` frames spread over ``motion``, looping, atomically."""
+def gif_bytes(motion: Motion, frames: int = GIF_FRAMES) -> bytes:
+    """An animated GIF of ``frames`` frames spread over ``motion``, looping, as file bytes."""
     from PIL import Image
 
     ids = np.unique(np.round(np.linspace(0, motion.frames - 1, frames)).astype(np.int64))
@@ -50,22 +49,15 @@ def write_gif(path: str | os.PathLike[str], motion: Motion, frames: int = GIF_FR
     pictures[0].save(
         buffer, format="GIF", save_all=True, append_images=pictures[1:], duration=duration, loop=0
     )
-    write_bytes_atomic(path, buffer.getvalue())
+    return buffer.getvalue()
 
 
-def write_previews(
-    motion: Motion, stem: str | os.PathLike[str], glb: bool = True, gif: bool = True
-) -> list[str]:
-    """Write ``STEM.png`` (the filmstrip) and, as asked, ``STEM.glb`` and ``STEM.gif``; the
-    paths written."""
-    stem = os.fspath(stem)
-    written = []
-    write_png(stem + ".png", filmstrip(motion))
-    written.append(stem + ".png")
+def preview_files(motion: Motion, glb: bool = True, gif: bool = True) -> dict[str, bytes]:
+    """The previews of ``motion`` by file suffix: ``.png`` (the filmstrip) and, as asked,
+    ``.glb`` and ``.gif``."""
+    files = {".png": png_bytes(filmstrip(motion))}
     if glb:
-        write_bytes_atomic(stem + ".glb", motion_glb(motion))
-        written.append(stem + ".glb")
+        files[".glb"] = motion_glb(motion)
     if gif:
-        write_gif(stem + ".gif", motion)
-        written.append(stem + ".gif")
-    return written
+        files[".gif"] = gif_bytes(motion)
+    return files

@@ -15,7 +15,15 @@ import numpy as np
 
 from cams.io.atomic import write_bytes_atomic
 
-__all__ = ["Camera", "Shape", "contact_sheet", "render", "render_states", "write_png"]
+__all__ = [
+    "Camera",
+    "Shape",
+    "contact_sheet",
+    "png_bytes",
+    "render",
+    "render_states",
+    "write_png",
+]
 
 #: Colours of an object's parts, in order (repeating).
 PART_COLORS = ((0.55, 0.62, 0.75), (0.85, 0.55, 0.35), (0.5, 0.75, 0.5), (0.8, 0.75, 0.4))
@@ -231,6 +239,11 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
         OutputFileError: the file cannot be written; no temporary file is left, and an old file
             at ``path`` stays as it was.
     """
+    write_bytes_atomic(path, png_bytes(image))
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """An (H, W, 3) uint8 image as the bytes of a PNG file."""
     image = np.ascontiguousarray(image, dtype=np.uint8)
     height, width = image.shape[:2]
     raw = b"".join(b"\x00" + image[row].tobytes() for row in range(height))
@@ -240,10 +253,9 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
         return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
 
     header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    png = (
+    return (
         b"\x89PNG\r\n\x1a\n"
         + chunk(b"IHDR", header)
         + chunk(b"IDAT", zlib.compress(raw, 9))
         + chunk(b"IEND", b"")
     )
-    write_bytes_atomic(path, png)
