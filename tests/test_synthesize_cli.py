@@ -154,3 +154,42 @@ def test_bad_input_is_one_sentence_and_exit_2(tmp_path, case):
     assert "Traceback" not in result.output
     if out.exists():
         assert not any(out.iterdir())  # nothing half-written
+
+
+@pytest.mark.parametrize(
+    ("document", "word"),
+    [
+        ("{}", "non-empty list"),
+        ("[]", "non-empty list"),
+        ('[{"goals": "g.json"}]', "'object'"),
+        ('[{"object": "laptop", "sample": 2}]', "unknown keys"),
+        ('[{"object": "laptop", "samples": 0}]', "samples"),
+        ('[{"object": "laptop", "seed": "one"}]', "seed"),
+        ('[{"object": 3}]', "text"),
+        ("[{", "not JSON"),
+    ],
+)
+def test_bad_batch_files_are_one_sentence(tmp_path, document, word):
+    batch = tmp_path / "batch.json"
+    batch.write_text(document)
+    result = _cams("synthesize", "--batch", batch, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert word in result.output and "Traceback" not in result.output
+
+
+def test_batch_paths_are_read_from_the_batch_files_folder(tmp_path):
+    from cams.synthesis.requests import read_batch
+
+    (tmp_path / "goals.json").write_text("{}")
+    (tmp_path / "batch.json").write_text(
+        json.dumps([{"object": "laptop:3", "goals": "goals.json", "samples": 2}])
+    )
+    (request,) = read_batch(tmp_path / "batch.json")
+    assert request.goals == str(tmp_path / "goals.json") and request.samples == 2
+    assert request.stem == "laptop-3"
+
+
+def test_mano_without_a_mano_planner_is_refused(tmp_path):
+    result = _cams("synthesize", "--hand", "mano", "--out", tmp_path, "--effort", "0.01")
+    assert result.exit_code == 2, result.output
+    assert "builtin" in result.output

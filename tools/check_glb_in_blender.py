@@ -8,6 +8,11 @@ parts' keyed frames, and exits 1 when the animation does not cover FRAMES frames
 import sys
 
 import bpy  # type: ignore[import-not-found]
+import numpy
+
+# Debian's Blender 3.4 glTF importer still says numpy.bool, which numpy 1.24 (Debian's) removed.
+if not hasattr(numpy, "bool"):
+    numpy.bool = bool
 
 path, frames = sys.argv[sys.argv.index("--") + 1], int(sys.argv[sys.argv.index("--") + 2])
 bpy.ops.wm.read_factory_settings(use_empty=True)

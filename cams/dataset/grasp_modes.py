@@ -443,6 +443,12 @@ def instantiate(
             f"{mode.anchor!r} is not a part of that joint"
         )
     names = obj.part_names
+    missing = sorted({c.part for c in mode.contacts} - set(names))
+    if missing:
+        raise InvalidInputError(
+            f"grasp mode {mode.name!r} touches the parts {missing}, which this {obj.category} "
+            f"does not have (its parts: {names})"
+        )
     parts = np.array([names.index(c.part) for c in mode.contacts], dtype=np.int64)
     points, normals, offsets = [], [], []
     for template, k in zip(mode.contacts, parts, strict=True):

@@ -138,7 +138,7 @@ def default_start_hand(obj: ArticulatedObject, part_poses: np.ndarray) -> StartH
     up = np.array([0.0, 0.0, 1.0])
     mode = load_grasp_modes(obj.category)[0]
     try:
-        targets = instantiate(mode, obj)
+        targets = instantiate(mode, _with_category_part_names(obj))
     except InvalidInputError:
         targets = None
     if targets is None:
@@ -160,3 +160,22 @@ def default_start_hand(obj: ArticulatedObject, part_poses: np.ndarray) -> StartH
     # the finger bases, about 9 cm from the wrist along the fingers) is START_DISTANCE away.
     wrist = centre + START_DISTANCE * away - 0.09 * (fingers / np.linalg.norm(fingers))
     return StartHand(pose, wrist)
+
+
+def _with_category_part_names(obj: ArticulatedObject) -> ArticulatedObject:
+    """``obj`` with its parts named as the category's procedural instances name them, part by
+    part in order (a URDF's kettle body may be "body" where the grasp modes say "kettle"); as
+    it is when the counts differ."""
+    from dataclasses import replace
+
+    from cams.objects.generators import generate
+    from cams.objects.model import Part
+
+    canonical = generate(obj.category, 0).part_names
+    names = obj.part_names
+    if names == canonical or len(names) != len(canonical):
+        return obj
+    rename = dict(zip(names, canonical, strict=True))
+    parts = tuple(Part(rename[p.name], p.vertices, p.faces) for p in obj.parts)
+    joints = tuple(replace(j, parent=rename[j.parent], child=rename[j.child]) for j in obj.joints)
+    return replace(obj, parts=parts, joints=joints)
