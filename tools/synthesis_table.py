@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,9 @@ def main() -> None:
     parser.add_argument("--minus-samples", type=int, default=2)
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--categories", default="laptop,bucket,scissors,pliers,kettle")
+    parser.add_argument(
+        "--merge", type=Path, nargs="*", default=[], help="table.json files of earlier runs"
+    )
     args = parser.parse_args()
     from cams.io.atomic import write_bytes_atomic, write_json_atomic
     from cams.jobs import JobError, run_jobs
@@ -93,6 +97,10 @@ def main() -> None:
                 write_bytes_atomic(args.out / name, data)
             rows.append({"category": request.object.split(":")[0], "method": request.method,
                          **sample.scores})  # fmt: skip
+    for earlier in args.merge:
+        merged = json.loads(earlier.read_text())["rows"]
+        rows += merged
+        categories += sorted({r["category"] for r in merged} - set(categories))
     table: dict[str, dict[str, list[float | None]]] = {}
     for method in ("cams", "cams-"):
         for group in [*categories, "overall"]:
@@ -115,7 +123,7 @@ def main() -> None:
             cells.append(f"{pen:.2f} / {mov:.3f} / " + ("N/A" if art is None else f"{art:.3f}"))
         print(f"| {method} (ours) | " + " | ".join(cells) + " |")
     document = {"rows": rows, "table": table, "paper": PAPER}
-    if "laptop" in categories:
+    if (args.out / "laptop-392026-cams-s0.npz").exists():
         document["diversity"] = _diversity(args.out)
         print("diversity:", document["diversity"])
     write_json_atomic(args.out / "table.json", document)
