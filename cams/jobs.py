@@ -325,7 +325,7 @@ def run_on_ray(
         except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError...
             raise InvalidInputError(f"cannot reach a Ray cluster at {address!r}: {err}") from None
     # Ray takes a plain function, not a partial: the job travels as an argument.
-    task = ray.remote(num_cpus=1, max_retries=0)(_apply)
+    task: Any = ray.remote(num_cpus=1, max_retries=0)(_apply)
     pending = {task.remote(fn, item): i for i, item in enumerate(items)}
     outcomes: list[Any] = [None] * len(items)
     try:

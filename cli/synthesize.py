@@ -134,20 +134,25 @@ def synthesize(
         raise typer.Exit(_EXIT_BAD_INPUT)
 
 
-def _run_one(request: Any, common: dict[str, Any]) -> Any:
-    """One request in this process, with a progress bar per sample."""
+def _progress() -> Any:
+    """A rich progress bar on stderr that goes away when done."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from cams.synthesis.requests import run_request
-
-    with Progress(
+    return Progress(
         "[progress.description]{task.description}",
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         console=stderr_console(),
         transient=True,
-    ) as bar:
+    )
+
+
+def _run_one(request: Any, common: dict[str, Any]) -> Any:
+    """One request in this process, with a progress bar per sample."""
+    from cams.synthesis.requests import run_request
+
+    with _progress() as bar:
         tasks: dict[int, Any] = {}
 
         def progress(sample: int, done: int, total: int) -> None:
@@ -163,20 +168,11 @@ def _run_batch(requests: list[Any], common: dict[str, Any], workers: int, ray: s
     """Every request in worker processes (or Ray tasks), each failure kept as a JobError."""
     import functools
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
     from cams.jobs import run_jobs, run_on_ray
     from cams.synthesis.requests import run_request
 
     job = functools.partial(run_request, **common)
-    with Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=stderr_console(),
-        transient=True,
-    ) as bar:
+    with _progress() as bar:
         task = bar.add_task("synthesizing", total=len(requests))
         if ray is not None:
             found = run_on_ray(
