@@ -78,7 +78,7 @@ def main() -> None:
     from cams.jobs import JobError, run_jobs
     from cams.synthesis.requests import Request, run_request
 
-    categories = args.categories.split(",")
+    categories = [c for c in args.categories.split(",") if c]  # "" with --merge: no new runs
     requests = [
         Request(object=f"{c}:{i}", samples=k, method=m)
         for c in categories
