@@ -292,9 +292,11 @@ def test_aligned_part_frames_move_the_object_the_same():
 
     fixture = Path(__file__).parent / "fixtures/objects/metaworld_laptop/metaworld_laptop.urdf"
     urdf = resolve_object(fixture)
-    aligned = urdf.aligned_to_rest()
+    aligned = urdf.aligned_to_rest(generate("laptop", 0))
     rest = aligned.part_poses({"lid_hinge": 0.0})
-    np.testing.assert_allclose(rest[:, :3, :3], np.broadcast_to(np.eye(3), (2, 3, 3)), atol=1e-12)
+    # The lid's frame stands 89.95 degrees up in the URDF: turned by the right angle, it lies
+    # flat as the built-in laptops' lids do (to the 0.05 degrees that are its shape).
+    np.testing.assert_allclose(rest[:, :3, :3], np.broadcast_to(np.eye(3), (2, 3, 3)), atol=2e-3)
     for value in np.random.default_rng(0).uniform(0.0, 1.57, 5):
         for (a, _), (b, _) in zip(
             urdf.world_meshes({"lid_hinge": value}),
@@ -302,5 +304,9 @@ def test_aligned_part_frames_move_the_object_the_same():
             strict=True,
         ):
             np.testing.assert_allclose(a, b, atol=1e-12)
-    procedural = generate("laptop", LAPTOP)
-    assert procedural.aligned_to_rest() is procedural
+    # Every procedural instance is already in its category's frames (a bucket's handle frame
+    # is turned at rest: aligned to the root's axes it would not be).
+    for category in ("laptop", "bucket", "scissors", "pliers", "kettle"):
+        procedural = generate(category, 7)
+        assert procedural.aligned_to_rest(generate(category, 0)) is procedural
+    assert generate("bucket", 7).aligned_to_rest() is not generate("bucket", 7)

@@ -332,33 +332,48 @@ class ArticulatedObject:
                 return p
         raise InvalidInputError(f"unknown part {name!r}; this object has {self.part_names}")
 
-    def aligned_to_rest(self) -> ArticulatedObject:
-        """The same object with each part's frame turned to the root's axes at rest (every
-        joint at 0), origins kept: its motion in the world is unchanged for any joint values.
+    def aligned_to_rest(self, reference: ArticulatedObject | None = None) -> ArticulatedObject:
+        """The same object with each part's frame turned so that, at rest (every joint at 0),
+        it has the rotation the same part of ``reference`` has (the root's axes when None);
+        origins kept, and the object moves the same in the world for any joint values.
 
         A category's canonical spaces (the planner's NPCS) assume its instances share their
         part frames' axes; a URDF whose lid frame stands upright where the built-in laptops'
-        lies flat would not. Procedural instances are aligned already (this returns an equal
-        object). Vertices become ``A v`` and joints ``origin' = M_p^-1 origin M_c``, ``axis' =
-        A_c axis``, with ``A_k`` part k's rest rotation and ``M_k`` the pose of rotation
-        ``A_k^T``.
+        lies flat would not. Each part is turned by ``R_k``, the axis-to-axis rotation (one of
+        24) nearest ``A_k^T B_k`` (``A_k`` part k's rest rotation, ``B_k`` the reference's), so
+        a procedural instance of the reference's category comes back unchanged (``self``).
+        Vertices become ``R_k^T v`` and joints ``origin' = M_p^-1 origin M_c``, ``axis' = R_c^T
+        axis`` (``M_k`` the pose of ``R_k``).
         """
-        rest = self.part_poses({j.name: 0.0 for j in self.revolute_joints}, np.eye(4))
-        turns = {part.name: rest[k, :3, :3] for k, part in enumerate(self.parts)}
-        if all(np.allclose(turn, np.eye(3), atol=1e-12) for turn in turns.values()):
+
+        def rest_rotations(obj: ArticulatedObject) -> np.ndarray:
+            poses = obj.part_poses({j.name: 0.0 for j in obj.revolute_joints}, np.eye(4))
+            return poses[:, :3, :3]
+
+        wanted = np.broadcast_to(np.eye(3), (len(self.parts), 3, 3))
+        if reference is not None and len(reference.parts) == len(self.parts):
+            wanted = rest_rotations(reference)
+        # Only the frames' conventions are changed: the turn to the reference, snapped to the
+        # nearest of the 24 axis-to-axis rotations (a bucket handle's rest angle differs from
+        # instance to instance; that is its shape, not its frame).
+        turns = {
+            part.name: _nearest_axis_rotation(have.T @ want)
+            for part, have, want in zip(self.parts, rest_rotations(self), wanted, strict=True)
+        }
+        if all(np.allclose(turn, np.eye(3), atol=1e-9) for turn in turns.values()):
             return self
 
-        def undo(name: str) -> np.ndarray:
+        def turned(name: str) -> np.ndarray:
             pose = np.eye(4)
-            pose[:3, :3] = turns[name].T
+            pose[:3, :3] = turns[name]
             return pose
 
-        parts = tuple(Part(p.name, p.vertices @ turns[p.name].T, p.faces) for p in self.parts)
+        parts = tuple(Part(p.name, p.vertices @ turns[p.name], p.faces) for p in self.parts)
         joints = tuple(
             replace(
                 j,
-                origin=np.linalg.inv(undo(j.parent)) @ j.origin @ undo(j.child),
-                axis=turns[j.child] @ j.axis,
+                origin=np.linalg.inv(turned(j.parent)) @ j.origin @ turned(j.child),
+                axis=turns[j.child].T @ j.axis,
             )
             for j in self.joints
         )
@@ -394,3 +409,24 @@ class ArticulatedObject:
             (p.vertices @ pose[:3, :3].T + pose[:3, 3], p.faces)
             for p, pose in zip(self.parts, poses, strict=True)
         ]
+
+
+def _axis_rotations() -> np.ndarray:
+    """(24, 3, 3) the proper rotations that take each axis to an axis (signed permutations)."""
+    import itertools
+
+    out = []
+    for order in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            matrix = np.zeros((3, 3))
+            matrix[range(3), order] = signs
+            if np.linalg.det(matrix) > 0:
+                out.append(matrix)
+    return np.stack(out)
+
+
+def _nearest_axis_rotation(rotation: np.ndarray) -> np.ndarray:
+    """The axis-to-axis rotation nearest ``rotation`` (the largest trace of ``P^T R``)."""
+    candidates = _axis_rotations()
+    nearest: np.ndarray = candidates[np.argmax(np.einsum("kij,ij->k", candidates, rotation))]
+    return nearest

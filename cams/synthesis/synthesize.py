@@ -132,9 +132,11 @@ def synthesize(
     if method == "cams-":
         settings = replace(settings, contact=0.0)
     model, _ = load_planner(planner, category=obj.category, hand=f"{hand} right")
-    # The planner's canonical spaces are those of part frames aligned at rest (a URDF's may
-    # stand another way); the object moves the same in the world.
-    obj = obj.aligned_to_rest()
+    # The planner's canonical spaces are those of the procedural instances' part frames (a
+    # URDF's may stand another way): turn the frames to theirs; the object moves the same.
+    from cams.objects.generators import generate
+
+    obj = obj.aligned_to_rest(generate(obj.category, 0))
     trajectory = object_trajectory(obj, goals)
     poses = trajectory.part_poses
     if start is None:
