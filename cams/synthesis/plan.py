@@ -11,7 +11,7 @@ continuous-time branch decoded at every frame of every stage.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -103,19 +103,17 @@ def _match(
 
 
 def _patches(
-    obj: ArticulatedObject, flags: np.ndarray, points: np.ndarray, normals: np.ndarray, seed: int
+    drawn_parts: list[Any], flags: np.ndarray, points: np.ndarray, normals: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(T, P, 5, K, 3) patch points and (T, P, 5, K) validity of each flagged target."""
-    from cams.geometry import sample_surface
-
+    """(T, P, 5, K, 3) patch points and (T, P, 5, K) validity of each flagged target, cut from
+    each part's surface samples ``drawn_parts`` (one ``SurfaceSample`` per part)."""
     cosine = np.cos(np.radians(CONTACT_NORMAL_ANGLE))
     out = np.zeros((*flags.shape, PATCH_POINTS, 3))
     valid = np.zeros((*flags.shape, PATCH_POINTS), dtype=bool)
-    for k, part in enumerate(obj.parts):
+    for k, drawn in enumerate(drawn_parts):
         rows = np.argwhere(flags[:, k])
         if len(rows) == 0:
             continue
-        drawn = sample_surface(part.vertices, part.faces, _PATCH_SAMPLES, seed + k)
         for j, f in rows:
             gap = np.linalg.norm(drawn.points - points[j, k, f], axis=-1)
             keep = (gap < PATCH_RADIUS) & (drawn.normals @ normals[j, k, f] > cosine)
@@ -147,6 +145,7 @@ def sample_plans(
     """
     import torch
 
+    from cams.geometry import sample_surface
     from cams.representation import planner_condition, surface_condition
 
     config = model.config
@@ -177,13 +176,18 @@ def sample_plans(
         per_sample = torch.as_tensor(times, dtype=torch.float32).expand(count, -1, -1)
         out = model.decode(z, condition, per_sample)
     step_of_frame = np.arange(len(stage)) - bounds[stage]
+    # The surface samples the patches are cut from: drawn once, shared by every sample.
+    drawn_parts = [
+        sample_surface(part.vertices, part.faces, _PATCH_SAMPLES, seed + k)
+        for k, part in enumerate(obj.parts)
+    ]
     plans = []
     for b in range(count):
         flags = out.target_logits[b].numpy() > 0
         flags, matched, normals = _match(
             obj, flags, out.target_positions[b].double().numpy(), out.target_normals[b].numpy()
         )
-        patch_points, patch_valid = _patches(obj, flags, matched, normals, seed)
+        patch_points, patch_valid = _patches(drawn_parts, flags, matched, normals)
 
         def per_frame(values: torch.Tensor, b: int = b) -> np.ndarray:
             # (S, P, K, ...) -> (F, P, ...): each frame's stage and step.

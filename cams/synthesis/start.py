@@ -66,22 +66,30 @@ def _checked(pose: object, wrist: object, where: str) -> StartHand:
     return StartHand(p, w)
 
 
-def _check_limits(pose: np.ndarray, where: str) -> None:
-    """Refuse a finger pose outside the anatomical joint limits (with the slack)."""
+def finger_angles(pose: np.ndarray) -> np.ndarray:
+    """(15, 3) anatomical (twist, spread, bend) angles, radians, of a (48,) pose's fingers (the
+    built-in right hand's anatomical frames)."""
     import torch
 
     from cams.fitting import shared_rig
     from cams.fitting.bounded import axis_angle_to_angles
-    from cams.hand.anatomy import JOINT_LIMITS_DEG, anatomical_frames
-    from cams.hand.model import JOINT_NAMES_16
+    from cams.hand.anatomy import anatomical_frames
 
-    model = shared_rig().model
     angles = axis_angle_to_angles(
         torch.as_tensor(pose[3:], dtype=torch.float64)[None],
-        anatomical_frames(model).double(),
+        anatomical_frames(shared_rig().model).double(),
         "right",
-    )[0].numpy()
-    degrees = np.degrees(angles)
+    )
+    result: np.ndarray = angles[0].numpy()
+    return result
+
+
+def _check_limits(pose: np.ndarray, where: str) -> None:
+    """Refuse a finger pose outside the anatomical joint limits (with the slack)."""
+    from cams.hand.anatomy import JOINT_LIMITS_DEG
+    from cams.hand.model import JOINT_NAMES_16
+
+    degrees = np.degrees(finger_angles(pose))
     limits = np.array(JOINT_LIMITS_DEG)
     low = degrees < limits[..., 0] - _LIMIT_SLACK_DEG
     high = degrees > limits[..., 1] + _LIMIT_SLACK_DEG

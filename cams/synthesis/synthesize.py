@@ -24,7 +24,7 @@ from cams.objects.goals import GoalSequence
 from cams.objects.model import ArticulatedObject
 from cams.synthesis.optimize import SynthesisSettings, Track, synthesize_hand
 from cams.synthesis.plan import Plan, sample_plans
-from cams.synthesis.start import StartHand, default_start_hand
+from cams.synthesis.start import StartHand, default_start_hand, finger_angles
 
 __all__ = ["METHODS", "Synthesis", "synthesize"]
 
@@ -64,21 +64,10 @@ def _torch_threads(count: int | None) -> Iterator[None]:
 
 
 def _start_track(start: StartHand) -> Track:
-    import torch
-
-    from cams.fitting import shared_rig
-    from cams.fitting.bounded import axis_angle_to_angles
-    from cams.hand.anatomy import anatomical_frames
     from cams.rotations import axis_angle_to_matrix
 
-    model = shared_rig().model
-    angles = axis_angle_to_angles(
-        torch.as_tensor(start.pose[3:], dtype=torch.float64)[None],
-        anatomical_frames(model).double(),
-        "right",
-    ).numpy()
     rotation = axis_angle_to_matrix(start.pose[:3])[None]
-    return Track(rotation, start.wrist[None].copy(), angles)
+    return Track(rotation, start.wrist[None].copy(), finger_angles(start.pose)[None])
 
 
 def synthesize(
