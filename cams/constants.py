@@ -150,9 +150,13 @@ DATASET_MAX_JOINT_ACCELERATION = 30.0
 #: the surface, where 1 left up to 87 (a pad turned away reaching its point); a tenfold facing
 #: weight on every finger, backs included, made fingers in scissor rings lose their grip.
 DATASET_PAD_FACING = 4.0
-#: Distance of the start hand H0 from the grasp (metres, a range): a reach of 30-50 cm.
+#: Distance of the start hand H0's palm centre from the modes' mean contact point (metres, a
+#: range; :func:`cams.dataset.grasp_modes.reach_frame`).
 DATASET_REACH = (0.25, 0.40)
-#: How far the start hand is turned from its grasp orientation (degrees, a range).
+#: The palm's centre (the mean of the finger bases) lies this far from the wrist along the
+#: straight fingers (metres, the built-in hand at scale 1): a start hand is placed by it.
+REACH_PALM_CENTRE = 0.09
+#: How far the start hand is turned from the modes' mean palm orientation (degrees, a range).
 DATASET_START_TURN = (15.0, 40.0)
 #: The reach homes in along the palm's facing direction from this far behind the grasp
 #: (metres): the Bezier control point of the wrist's path.

@@ -75,6 +75,37 @@ def test_the_reach_is_minimum_jerk_and_the_grip_opens_then_closes(sample, catego
     assert aperture[peak] > aperture[-1] + 0.005
 
 
+@pytest.mark.parametrize("category", ["bucket", "kettle"])
+def test_the_start_hand_does_not_give_the_mode_away(category):
+    """H0 is drawn around the instance's reach frame, which every mode shares: the palm centre
+    within DATASET_REACH of the modes' mean contact point, on the far side of their mean palm,
+    the hand turned 15-40 degrees from their mean palm orientation, whichever mode follows (a
+    planner conditioned on H0 can then not read the mode off it)."""
+    from cams.constants import DATASET_REACH, DATASET_START_TURN, REACH_PALM_CENTRE
+    from cams.dataset.grasp_modes import reach_frame
+    from cams.hand.anatomy import palm_rotation
+    from cams.rotations import axis_angle_to_matrix
+
+    modes = load_grasp_modes(category)
+    obj = generate(category, 11)
+    made = [
+        generate_sequence(SequenceSpec(category, 11, "train", mode.name, 3), QUICK)
+        for mode in modes
+    ]
+    reach = reach_frame(modes, obj, made[0].motion.part_poses[0])
+    base = palm_rotation(reach.palm, reach.fingers)
+    for sequence in made:
+        motion = sequence.motion
+        np.testing.assert_array_equal(motion.part_poses[0], made[0].motion.part_poses[0])
+        palm_centre = motion.wrist[0] + REACH_PALM_CENTRE * reach.fingers
+        offset = palm_centre - reach.centre
+        assert DATASET_REACH[0] - 1e-9 <= np.linalg.norm(offset) <= DATASET_REACH[1] + 1e-9
+        assert offset @ -reach.palm > 0 and offset[2] > 0
+        turn = axis_angle_to_matrix(motion.hand_pose[0, :3]) @ base.T
+        angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1) / 2, -1, 1)))
+        assert DATASET_START_TURN[0] - 1e-6 <= angle <= DATASET_START_TURN[1] + 1e-6
+
+
 def test_the_minimum_jerk_profile():
     s = np.linspace(0, 1, 11)
     profile = minimum_jerk(s)

@@ -51,6 +51,7 @@ from cams.constants import (
     GRASP_MAX_REGION,
     GRASP_PALM_ORTHOGONALITY,
     GRASP_TEMPLATE_MAX_OFFSET,
+    REACH_PALM_CENTRE,
 )
 from cams.errors import InvalidInputError, ModelFileError
 from cams.objects.model import CATEGORIES, ArticulatedObject
@@ -61,10 +62,12 @@ __all__ = [
     "ContactTargets",
     "ContactTemplate",
     "GraspMode",
+    "ReachFrame",
     "category_part_names",
     "instantiate",
     "load_grasp_modes",
     "parse_grasp_modes",
+    "reach_frame",
     "read_grasp_mode_file",
 ]
 
@@ -490,3 +493,59 @@ def instantiate(
         facing=np.array([c.normal for c in mode.contacts]),
         sides=tuple(c.side for c in mode.contacts),
     )
+
+
+@dataclass(frozen=True)
+class ReachFrame:
+    """Where a hand reaching for an instance comes from, the same whatever mode it will use.
+
+    Attributes:
+        centre: (3,) the mean of the modes' contact centroids (unjittered), world frame.
+        palm: (3,) unit mean of the modes' palm directions (world): the reach comes from its
+            far side.
+        fingers: (3,) unit mean of the modes' finger directions, at right angles to ``palm``.
+    """
+
+    centre: np.ndarray
+    palm: np.ndarray
+    fingers: np.ndarray
+
+    def wrist(self, offset: np.ndarray) -> np.ndarray:
+        """The wrist of a hand turned like this frame whose palm centre (the mean of the finger
+        bases, about 9 cm from the wrist along the fingers) lies ``offset`` from ``centre``."""
+        return self.centre + offset - REACH_PALM_CENTRE * self.fingers
+
+
+def reach_frame(
+    modes: tuple[GraspMode, ...] | list[GraspMode], obj: ArticulatedObject, part_poses: np.ndarray
+) -> ReachFrame:
+    """The :class:`ReachFrame` of ``obj`` with its parts at ``part_poses`` (P, 4, 4).
+
+    A start hand placed from this frame tells nothing of the mode the hand goes on to use (a
+    start placed behind the coming grasp's palm would give it away to a planner conditioned on
+    the start). Modes that do not fit ``obj`` are left out; with none (or palm directions that
+    cancel) the hand comes from above: palm down, fingers along +x, over the parts' origins.
+    """
+    up = np.array([0.0, 0.0, 1.0])
+    centres, palms, fingers = [], [], []
+    for mode in modes:
+        try:
+            targets = instantiate(mode, obj)
+        except InvalidInputError:
+            continue
+        points, _ = targets.world(part_poses)
+        anchor = part_poses[obj.part_names.index(mode.anchor), :3, :3]
+        centres.append(points.mean(axis=0))
+        palms.append(anchor @ mode.palm_normal)
+        fingers.append(anchor @ mode.palm_fingers)
+    if not centres:
+        centre = part_poses[:, :3, 3].mean(axis=0)
+        return ReachFrame(centre, -up, np.array([1.0, 0.0, 0.0]))
+    palm = np.mean(palms, axis=0)
+    palm = palm / np.linalg.norm(palm) if np.linalg.norm(palm) > 0.3 else -up
+    finger = np.mean(fingers, axis=0)
+    finger = finger - (finger @ palm) * palm
+    if np.linalg.norm(finger) < 0.3:
+        finger = np.cross(palm, up) if abs(palm[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        finger = finger - (finger @ palm) * palm
+    return ReachFrame(np.mean(centres, axis=0), palm, finger / np.linalg.norm(finger))

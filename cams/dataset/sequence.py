@@ -8,8 +8,10 @@ A sequence is built in three steps, each a fit of :mod:`cams.fitting` where a ha
    contact points (a hair outside the surface), pads facing the surface, no vertex inside a part
    or the table, the free fingers near the mode's curl preset. It starts from the mode's palm
    orientation with the fingers at the preset.
-2. **Approach** (frames 0 .. grasp). From a varied start hand H0 (25-40 cm away on the palm's
-   far side and above, turned by 15-40 degrees, fingers relaxed), the wrist follows a
+2. **Approach** (frames 0 .. grasp). From a varied start hand H0 that does not depend on the
+   mode (:func:`cams.dataset.grasp_modes.reach_frame`: its palm centre 25-40 cm from the modes'
+   mean contact point, on the far side of their mean palm direction and above, the hand turned
+   like their mean palm and then by 15-40 degrees, fingers relaxed), the wrist follows a
    minimum-jerk path (Flash & Hogan 1985) that homes in along the palm's facing direction, the
    wrist's orientation settles during the second half, and the grip opens to a pre-shape that
    peaks at 60-75 % of the reach before it closes onto the object (Jeannerod 1984). The second
@@ -54,7 +56,14 @@ from cams.constants import (
     DATASET_REACH,
     DATASET_START_TURN,
 )
-from cams.dataset.grasp_modes import ContactTargets, GraspMode, instantiate, load_grasp_modes
+from cams.dataset.grasp_modes import (
+    ContactTargets,
+    GraspMode,
+    ReachFrame,
+    instantiate,
+    load_grasp_modes,
+    reach_frame,
+)
 from cams.errors import InvalidInputError
 from cams.motion import HandSpec, Motion
 from cams.objects.examples import example_goal_document
@@ -76,7 +85,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a change to the generator changes its output for the same spec.
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 #: The ``method`` the motion files name.
 METHOD = "demonstration"
 #: The hand kinds a spec may name.
@@ -530,29 +539,39 @@ def _random_rotation(rng: np.random.Generator, low: float, high: float) -> np.nd
 
 
 def _plan_approach(
-    key: _Track, outward: np.ndarray, frames: int, rng: np.random.Generator
+    key: _Track,
+    outward: np.ndarray,
+    reach: ReachFrame,
+    frames: int,
+    rng: np.random.Generator,
 ) -> _Track:
     """The approach's planned track, frames 0 .. ``frames - 1`` (the last is the keyframe).
 
-    ``outward`` is the side the hand comes from (behind its palm): H0 lies that way (and up),
-    and the last part of the reach homes in from there.
+    H0 is drawn around ``reach``, the same for every mode of the instance: the wrist on the far
+    side of the modes' mean palm direction (and up), the hand turned like their mean palm. The
+    last part of the reach homes in along ``outward``, the side this grasp's palm faces away
+    from.
     """
     from cams.fitting import relaxed_angles
+    from cams.hand.anatomy import palm_rotation
     from cams.rotations import interpolate_rotation
 
     up = np.array([0.0, 0.0, 1.0])
     length = float(np.linalg.norm(outward))
     outward = outward / length if length > 1e-6 else up
-    side = np.cross(outward, up)
+    behind_palms = -reach.palm
+    side = np.cross(behind_palms, up)
     side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0, 0])
-    away = outward + rng.uniform(0.3, 0.8) * up + rng.uniform(-0.4, 0.4) * side
+    away = behind_palms + rng.uniform(0.3, 0.8) * up + rng.uniform(-0.4, 0.4) * side
     away /= np.linalg.norm(away)
     # The reach starts above the grasp (never from under the table), at least 17 degrees up.
     away[2] = max(away[2], 0.3)
     away /= np.linalg.norm(away)
     grasp_wrist = key.wrist[0]
-    start_wrist = grasp_wrist + rng.uniform(*DATASET_REACH) * away
-    start_rotation = _random_rotation(rng, *DATASET_START_TURN) @ key.rotation[0]
+    start_wrist = reach.wrist(rng.uniform(*DATASET_REACH) * away)
+    start_rotation = _random_rotation(rng, *DATASET_START_TURN) @ palm_rotation(
+        reach.palm, reach.fingers
+    )
     relaxed = relaxed_angles().double().numpy()
     start_angles = relaxed + np.radians(rng.normal(0.0, 4.0, size=(15, 3)))
     # The pre-shape: fingers well straighter than the grasp, the thumb extended and abducted
@@ -980,9 +999,14 @@ def generate_sequences(
         raise InvalidInputError(f"hand must be one of {list(HAND_KINDS)}, got {first.hand!r}")
     folder = None if modes_folder is None else os.fspath(modes_folder)
     modes = [_mode(spec.category, spec.mode, folder) for spec in specs]
+    every_mode = load_grasp_modes(first.category, folder)
     with _one_torch_thread():
         return _generate(
-            list(specs), settings, modes, None if mano_dir is None else os.fspath(mano_dir)
+            list(specs),
+            settings,
+            modes,
+            every_mode,
+            None if mano_dir is None else os.fspath(mano_dir),
         )
 
 
@@ -1044,6 +1068,7 @@ def _generate(
     specs: list[SequenceSpec],
     settings: GeneratorSettings,
     modes: list[GraspMode],
+    every_mode: tuple[GraspMode, ...],
     mano_dir: str | None,
 ) -> list[GeneratedSequence]:
     first = specs[0]
@@ -1057,11 +1082,14 @@ def _generate(
     approach_count, manipulation_count = _refine_counts(first.category, settings.stride)
 
     keys = _solve_keyframes(solver, batch, list(range(len(batch))), settings.keyframe_steps)
+    # Every sequence of the instance starts in the same stance; the objects' start state is the
+    # same whatever the timing.
+    reach = reach_frame(every_mode, obj, batch[0].poses[0])
     plans = []
     for item, key in zip(batch, keys, strict=True):
         # The hand comes from behind its palm: the side opposite the one the palm faces.
         behind_palm = -(item.poses[item.grasp, item.anchor, :3, :3] @ item.mode.palm_normal)
-        plans.append(_plan_approach(key, behind_palm, item.grasp + 1, item.rng))
+        plans.append(_plan_approach(key, behind_palm, reach, item.grasp + 1, item.rng))
     approaches = _refine_approaches(solver, plans, batch, settings.approach_steps, approach_count)
     carried, grips = [], []
     for k, (item, key) in enumerate(zip(batch, keys, strict=True)):

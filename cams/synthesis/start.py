@@ -5,9 +5,10 @@ A start-hand file is JSON, ``{"pose": [48 numbers], "wrist": [x, y, z]}`` (MANO 
 file (``.npz``), whose first frame is taken. The finger pose must lie within the hand's joint
 limits (:data:`cams.hand.anatomy.JOINT_LIMITS_DEG`, with a degree of slack).
 
-The default start hand is where the built-in demonstrations start from: fingers relaxed, the
-palm turned toward the category's first grasp mode's contacts, 30 cm from them on the side the
-palm faces away from and above them.
+The default start hand is the middle of where the built-in demonstrations start from
+(:func:`cams.dataset.grasp_modes.reach_frame`, the same whatever grasp mode follows): fingers
+relaxed, the hand turned like the category's modes' mean palm, its palm centre 30 cm from their
+mean contact point on the side the palm faces away from and above it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from cams.objects.model import ArticulatedObject
 
 __all__ = ["START_DISTANCE", "StartHand", "default_start_hand", "load_start_hand"]
 
-#: How far (metres) the default start hand's wrist is from the grasp's contacts.
+#: How far (metres) the default start hand's palm centre is from the modes' mean contact point.
 START_DISTANCE = 0.30
 #: Slack (degrees) on the joint limits when a start hand is read: a pose written with rounded
 #: angles at a limit is still inside.
@@ -132,42 +133,28 @@ def load_start_hand(path: str | os.PathLike[str]) -> StartHand:
 def default_start_hand(obj: ArticulatedObject, part_poses: np.ndarray) -> StartHand:
     """The default H0 for ``obj`` with its parts at ``part_poses`` (P, 4, 4) (module docstring).
 
-    Objects of a category whose first grasp mode does not land on them get the hand above the
-    object's centre, the palm down.
+    Objects none of whose category's grasp modes land on them get the hand above the parts,
+    the palm down.
     """
     import torch
 
-    from cams.dataset.grasp_modes import instantiate, load_grasp_modes
+    from cams.dataset.grasp_modes import load_grasp_modes, reach_frame
     from cams.fitting import shared_rig
     from cams.fitting.bounded import relaxed_angles
     from cams.hand.anatomy import anatomical_frames, angles_to_axis_angle, palm_rotation
     from cams.rotations import matrix_to_axis_angle
 
     up = np.array([0.0, 0.0, 1.0])
-    mode = load_grasp_modes(obj.category)[0]
-    try:
-        targets = instantiate(mode, _with_category_part_names(obj))
-    except InvalidInputError:
-        targets = None
-    if targets is None:
-        centre = np.mean([part_poses[k, :3, 3] for k in range(len(obj.parts))], axis=0)
-        palm, fingers = -up, np.array([1.0, 0.0, 0.0])
-    else:
-        points, _ = targets.world(part_poses)
-        centre = points.mean(axis=0)
-        anchor = part_poses[obj.part_names.index(mode.anchor), :3, :3]
-        palm, fingers = anchor @ mode.palm_normal, anchor @ mode.palm_fingers
-    rotation = palm_rotation(palm, fingers)
-    away = -palm / np.linalg.norm(palm) + 0.6 * up
+    reach = reach_frame(load_grasp_modes(obj.category), _with_category_part_names(obj), part_poses)
+    rotation = palm_rotation(reach.palm, reach.fingers)
+    # The middle of the demonstrations' start region (cams.dataset.sequence._plan_approach).
+    away = -reach.palm + 0.55 * up
     away /= np.linalg.norm(away)
     model = shared_rig().model
     relaxed = relaxed_angles(torch.float64)[None]
     finger_pose = angles_to_axis_angle(relaxed, anatomical_frames(model).double(), "right")[0]
     pose = np.concatenate([matrix_to_axis_angle(rotation), finger_pose.numpy()])
-    # The wrist sits behind the palm: move the whole hand so that its palm centre (the mean of
-    # the finger bases, about 9 cm from the wrist along the fingers) is START_DISTANCE away.
-    wrist = centre + START_DISTANCE * away - 0.09 * (fingers / np.linalg.norm(fingers))
-    return StartHand(pose, wrist)
+    return StartHand(pose, reach.wrist(START_DISTANCE * away))
 
 
 def _with_category_part_names(obj: ArticulatedObject) -> ArticulatedObject:
