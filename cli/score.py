@@ -25,14 +25,18 @@ def _cell(value: float | None, percent: bool = False) -> str:
     return f"{value:.2f}" if percent else f"{value:.3f}"
 
 
-def _table(report: dict[str, Any]) -> "Table":
+def _table(report: dict[str, Any], sim: bool = False) -> "Table":
     from rich.table import Table
 
     categories = sorted(report["per_category"])
-    table = Table(title="Pen (%) lower is better; Mov and Art higher is better")
+    title = "Pen (%) lower is better; Mov and Art higher is better"
+    if sim:
+        title += "; Sim: share of sequences the simulated object follows"
+    metrics = ("Pen", "Mov", "Art", "Sim") if sim else ("Pen", "Mov", "Art")
+    table = Table(title=title)
     table.add_column("method", no_wrap=True)
     for group in [*categories, "Overall"]:
-        for metric in ("Pen", "Mov", "Art"):
+        for metric in metrics:
             # Method and category names come from the files: cells are literal text, not markup.
             header = plain(group)
             header.append(f"\n{metric}")
@@ -43,13 +47,15 @@ def _table(report: dict[str, Any]) -> "Table":
             scores = report["overall" if group == "Overall" else "per_category"]
             cell = scores.get(method) if group == "Overall" else scores[group].get(method)
             if cell is None:
-                row += [plain("-")] * 3
+                row += [plain("-")] * len(metrics)
             else:
                 row += [
                     plain(_cell(cell["pen_percent"], True)),
                     plain(_cell(cell["mov"])),
                     plain(_cell(cell["art"])),
                 ]
+                if sim:
+                    row.append(plain(_cell(cell.get("sim_success"))))
         table.add_row(*row)
     return table
 
@@ -73,6 +79,14 @@ def score(
     ] = None,
     seed: SeedOpt = 0,
     mano_dir: ManoDirOpt = None,
+    sim: Annotated[
+        bool,
+        typer.Option(
+            "--sim",
+            help="Also replay each motion in the MuJoCo physics simulator: does the object "
+            "follow? (the optional extra: pip install 'cams[sim]')",
+        ),
+    ] = False,
 ) -> None:
     """Score motions: Pen (% of hand vertices deeper than the penetration depth inside a part),
     Mov and Art (the paper's Table 2; thresholds in cams.constants).
@@ -80,6 +94,10 @@ def score(
     Prints one row per method found in the files, per category and overall. Each file is
     scored once, however often it is named. Files that cannot be scored are listed with the
     reason and the others are still scored; the exit code is then 2, as when nothing was found.
+
+    With --sim each motion is also replayed in MuJoCo, the hand driven along its path and the
+    object free (cams.simulation): Sim is the share of sequences whose object ends every stage
+    where the motion has it; the JSON gives each file's errors.
     """
     from rich.console import Console
     from rich.progress import Progress
@@ -98,6 +116,18 @@ def score(
     if not files:
         print_error("nothing to score: no motion files (*.npz) among the paths given")
         raise typer.Exit(_EXIT_BAD_INPUT)
+    settings = None
+    if sim:
+        from cams.simulation import SimSettings, SimulationUnavailableError
+        from cams.simulation.extra import require
+
+        try:
+            require("mujoco")
+            require("coacd")
+        except SimulationUnavailableError as err:
+            print_error(str(err))
+            raise typer.Exit(_EXIT_BAD_INPUT) from None
+        settings = SimSettings() if fps is None else SimSettings(fps=fps)
     params = ScoreParams(seed=seed) if fps is None else ScoreParams(fps=fps, seed=seed)
     used = plan_workers(workers, len(files))
     if workers and used < workers:
@@ -108,10 +138,10 @@ def score(
     with Progress(console=stderr_console(), transient=True) as progress:
         task = progress.add_task("scoring", total=len(files))
         report = score_files(
-            files, params, mano_dir, used, progress=lambda _: progress.advance(task)
+            files, params, mano_dir, used, progress=lambda _: progress.advance(task), sim=settings
         )
     if report["per_file"]:
-        Console().print(_table(report))
+        Console().print(_table(report, sim))
     for problem in report["errors"]:
         print_error(problem["message"])
     failed = bool(report["errors"] or empty_folders)

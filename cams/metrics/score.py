@@ -7,19 +7,23 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cams.errors import MotionFileError
 from cams.jobs import run_jobs
 from cams.metrics.params import ScoreParams
 from cams.metrics.physics import score_sequence
 
+if TYPE_CHECKING:
+    from cams.simulation import SimSettings
+
 __all__ = ["FileScore", "expand", "score_file", "score_files", "summarize"]
 
 
 @dataclass(frozen=True)
 class FileScore:
-    """The scores of one motion file (``art`` is None for rigid objects)."""
+    """The scores of one motion file (``art`` is None for rigid objects; ``sim`` is the
+    simulated replay's measures, :meth:`cams.simulation.SimResult.to_json`, when asked for)."""
 
     file: str
     method: str
@@ -29,18 +33,23 @@ class FileScore:
     art: float | None
     max_depth_mm: float
     contact_ratio: float
+    sim: dict[str, Any] | None = None
 
 
 def score_file(
     path: str | os.PathLike[str],
     params: ScoreParams | None = None,
     mano_dir: str | os.PathLike[str] | None = None,
+    sim: SimSettings | None = None,
 ) -> FileScore:
-    """Score one motion file.
+    """Score one motion file; with ``sim``, also replay it in the physics simulator
+    (:func:`cams.simulation.simulate_motion`).
 
     Raises:
         FileNotFoundError: no file (or, for a MANO motion, no MANO model file).
         MotionFileError: the file is not a valid motion (the message names it).
+        InvalidMeshError: with ``sim``, a part cannot be decomposed (the message names it).
+        SimulationUnavailableError: with ``sim``, MuJoCo or CoACD is not installed.
     """
     from cams.motion import hand_vertices, load_motion
 
@@ -58,6 +67,15 @@ def score_file(
         motion.joint_names,
         params,
     )
+    replay = None
+    if sim is not None:
+        from cams.errors import InvalidMeshError
+        from cams.simulation import simulate_motion
+
+        try:
+            replay = simulate_motion(motion, sim, mano_dir).to_json()
+        except InvalidMeshError as err:
+            raise InvalidMeshError(f"{where}: {err}") from None
     return FileScore(
         file=where,
         method=motion.method,
@@ -67,6 +85,7 @@ def score_file(
         art=score.art,
         max_depth_mm=score.max_depth_mm,
         contact_ratio=score.contact_ratio,
+        sim=replay,
     )
 
 
@@ -76,8 +95,10 @@ def score_files(
     mano_dir: str | os.PathLike[str] | None = None,
     workers: int | None = 1,
     progress: Callable[[str], None] | None = None,
+    sim: SimSettings | None = None,
 ) -> dict[str, Any]:
-    """Score many files in worker processes (:func:`cams.jobs.run_jobs`).
+    """Score many files in worker processes (:func:`cams.jobs.run_jobs`), each also replayed
+    in the physics simulator with ``sim``.
 
     A file that fails, for any reason, is reported in ``errors`` and the others are scored.
 
@@ -95,6 +116,7 @@ def score_files(
         score_file,
         params=params or ScoreParams(),
         mano_dir=None if mano_dir is None else os.fspath(mano_dir),
+        sim=sim,
     )
     results = run_jobs(job, [os.fspath(p) for p in paths], workers, progress)
     errors = [{"file": e.item, "message": e.message} for e in results.errors]
@@ -116,7 +138,35 @@ def _group(scores: list[FileScore]) -> dict[str, Any]:
             "art": _mean([s.art for s in mine]),
             "sequences": len(mine),
         }
+        replays = [s.sim for s in mine if s.sim is not None]
+        if replays:
+            out[method].update(
+                {
+                    "sim_success": _mean([float(r["success"]) for r in replays]),
+                    "sim_joint_error": _mean(
+                        [max(r["joint_errors"], default=0.0) for r in replays]
+                    ),
+                    "sim_max_joint_error": _mean([r["max_joint_error"] for r in replays]),
+                    "sim_root_position_error": _mean(
+                        [max(r["root_position_errors"], default=0.0) for r in replays]
+                    ),
+                    "sim_root_rotation_error": _mean(
+                        [max(r["root_rotation_errors"], default=0.0) for r in replays]
+                    ),
+                    "sim_approach_displacement": _mean(
+                        [r["approach_displacement"] for r in replays]
+                    ),
+                }
+            )
     return out
+
+
+def _row(score: FileScore) -> dict[str, Any]:
+    """A file's scores as JSON; ``sim`` only when the file was replayed."""
+    row = asdict(score)
+    if row["sim"] is None:
+        del row["sim"]
+    return row
 
 
 def summarize(
@@ -129,7 +179,7 @@ def summarize(
             category: _group([s for s in scores if s.category == category])
             for category in sorted({s.category for s in scores})
         },
-        "per_file": [asdict(s) for s in scores],
+        "per_file": [_row(s) for s in scores],
         "errors": list(errors or []),
     }
 

@@ -45,7 +45,7 @@ import math
 import os
 import zipfile
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -75,6 +75,7 @@ __all__ = [
     "HandSpec",
     "Motion",
     "detected_stage_names",
+    "hand_segment_poses",
     "hand_vertices",
     "load_motion",
     "motion_bytes",
@@ -589,6 +590,29 @@ def posed_hand(
     """(T, V, 3) world hand vertices and (T, 21, 3) world joints (``JOINT_NAMES_21`` order) of a
     motion, float64, posed by the hand model it names (raises as :func:`hand_vertices`).
     With ``vertex_ids`` (N,), only those vertices are skinned: (T, N, 3)."""
+    vertices, joints = [], []
+    for out in _posed_chunks(motion, mano_dir, vertex_ids):
+        vertices.append(out.vertices.numpy())
+        joints.append(out.joints.numpy())
+    return np.concatenate(vertices), np.concatenate(joints)
+
+
+def hand_segment_poses(
+    motion: Motion, mano_dir: str | os.PathLike[str] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 16, 4, 4) world pose of each of the hand's 16 segments (its joint frames, MANO
+    order) and (T, V, 3) world vertices, float64 (raises as :func:`hand_vertices`)."""
+    transforms, vertices = [], []
+    for out in _posed_chunks(motion, mano_dir, None):
+        transforms.append(out.transforms.numpy())
+        vertices.append(out.vertices.numpy())
+    return np.concatenate(transforms), np.concatenate(vertices)
+
+
+def _posed_chunks(
+    motion: Motion, mano_dir: str | os.PathLike[str] | None, vertex_ids: np.ndarray | None
+) -> Iterator[Any]:
+    """The motion's hand posed a chunk of frames at a time (:class:`cams.hand.HandOutput`)."""
     import torch
 
     from cams.hand import create_hand_model
@@ -605,18 +629,14 @@ def posed_hand(
     shape = torch.as_tensor(motion.hand.shape, dtype=torch.float64)[None]
     pose, wrist = torch.as_tensor(motion.hand_pose), torch.as_tensor(motion.wrist)
     ids = None if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.int64)
-    vertices, joints = [], []
     with torch.no_grad():
         rest = hand.rest(shape[0])
         for start in range(0, motion.frames, _HAND_CHUNK_FRAMES):
             stop = min(start + _HAND_CHUNK_FRAMES, motion.frames)
             if ids is None:
-                out = hand(pose[start:stop], wrist[start:stop], shape.expand(stop - start, -1))
+                yield hand(pose[start:stop], wrist[start:stop], shape.expand(stop - start, -1))
             else:
                 rotations = axis_angle_to_matrix(
                     hand.finger_pose(pose[start:stop]).reshape(stop - start, -1, 3)
                 )
-                out = hand.pose_rotations(rotations, wrist[start:stop], rest, ids)
-            vertices.append(out.vertices.numpy())
-            joints.append(out.joints.numpy())
-    return np.concatenate(vertices), np.concatenate(joints)
+                yield hand.pose_rotations(rotations, wrist[start:stop], rest, ids)
