@@ -16,8 +16,8 @@ from cli.main import app
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: Modules no help page and no import of the CLI may load.
-HEAVY = ("torch", "cams._geom", "scipy", "trimesh")
+#: Modules no help page and no import of the CLI may load (the simulator's among them).
+HEAVY = ("torch", "cams._geom", "scipy", "trimesh", "mujoco", "coacd")
 
 
 def _command_paths(command: object, path: tuple[str, ...] = ()) -> list[tuple[str, ...]]:

@@ -203,19 +203,17 @@ def test_a_missing_simulator_says_how_to_install_it(monkeypatch):
         _cube_replay(_fingertips((-1, 1)), _lifted())
 
 
-def test_score_sim_adds_the_replay_to_the_table_and_json(tmp_path, monkeypatch):
-    from cams.motion import HandSpec, Motion, save_motion
-    from cli.main import app
+def _away_motion():
+    """A laptop's opening with the hand 40 cm off: the lid cannot follow."""
+    from cams.motion import HandSpec, Motion
 
     obj = generate("laptop", 4)
     trajectory = object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
     frames = trajectory.part_poses.shape[0]
-    pose = np.zeros((frames, 48))
-    wrist = np.tile([0.0, -0.4, 0.4], (frames, 1))  # far from the lid: it does not open
     motion = Motion(
         HandSpec("builtin", "right", np.zeros(1)),
-        pose,
-        wrist,
+        np.zeros((frames, 48)),
+        np.tile([0.0, -0.4, 0.4], (frames, 1)),
         obj,
         trajectory.part_poses,
         trajectory.joint_values,
@@ -224,6 +222,14 @@ def test_score_sim_adds_the_replay_to_the_table_and_json(tmp_path, monkeypatch):
         trajectory.stage_names,
         method="away",
     )
+    return motion, trajectory
+
+
+def test_score_sim_adds_the_replay_to_the_table_and_json(tmp_path, monkeypatch):
+    from cams.motion import save_motion
+    from cli.main import app
+
+    motion, trajectory = _away_motion()
     save_motion(motion, tmp_path / "away.npz")
     runner = CliRunner()
     out = tmp_path / "scores.json"
@@ -240,3 +246,29 @@ def test_score_sim_adds_the_replay_to_the_table_and_json(tmp_path, monkeypatch):
     assert missing.exit_code == 2
     assert "pip install 'cams[sim]'" in missing.output
     assert "Traceback" not in missing.output
+
+
+def test_cams_sim_writes_the_replay_with_the_object_as_simulated(tmp_path):
+    from cams.motion import load_motion, save_motion
+    from cli.main import app
+
+    motion, _ = _away_motion()
+    save_motion(motion, tmp_path / "away.npz")
+    runner = CliRunner()
+    out, video = tmp_path / "replay.npz", tmp_path / "replay.gif"
+    result = runner.invoke(
+        app, ["sim", str(tmp_path / "away.npz"), "--out", str(out), "--video", str(video)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "failure" in result.output and "open" in result.output
+    replay = load_motion(out)
+    assert replay.method == "away+sim"
+    np.testing.assert_array_equal(replay.hand_pose, motion.hand_pose)
+    assert np.abs(replay.joint_values).max() < 0.05  # the lid stayed shut
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert video.read_bytes()[:6] == b"GIF89a"
+    wrong = runner.invoke(
+        app, ["sim", str(tmp_path / "away.npz"), "--video", str(tmp_path / "a.mp4")]
+    )
+    assert wrong.exit_code == 2
+    assert "must end in .gif" in wrong.output
