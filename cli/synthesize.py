@@ -48,7 +48,10 @@ def synthesize(
         "synthesized"
     ),
     method: Annotated[
-        str, typer.Option("--method", help="cams, or cams- (no contact term in stage 2).")
+        str,
+        typer.Option(
+            "--method", help="cams, or cams- (stage 1 alone: no contact-aware optimisation)."
+        ),
     ] = "cams",
     ablation: Annotated[
         str | None,

@@ -225,10 +225,11 @@ def test_stage2_pushes_the_hand_out_of_the_object():
     assert score.pen_percent < 1.0 and score.max_depth_mm < 10.0
 
 
-def test_cams_minus_has_no_contact_term():
+def test_cams_minus_stops_after_stage_1():
     minus = _quick(method="cams-")
-    assert "segment" not in minus.losses["stage2"] and minus.motion.method == "cams-"
-    assert "segment" in _quick().losses["stage2"]
+    assert minus.losses["stage2"] == {} and minus.motion.method == "cams-"
+    full = _quick().losses["stage2"]
+    assert "segment" in full and "penetration" in full
 
 
 def test_settings_are_checked():

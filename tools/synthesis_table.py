@@ -2,7 +2,8 @@
 the paper's Table 2 beside them, and the diversity of samples on one laptop.
 
 Run: ``python tools/synthesis_table.py --out DIR [--instances N] [--samples K]
-[--minus-samples K2] [--workers W] [--categories C,C]``. Every motion file lands in DIR (score
+[--minus-samples K2] [--workers W] [--categories C,C] [--methods cams,cams-]
+[--merge TABLE.json ...]``. Every motion file lands in DIR (score
 them again with ``cams score DIR``); the table is printed as Markdown and written to
 ``DIR/table.json``. The test instances are the default built-in dataset's
 (``cams dataset make --seed 0``), which no shipped planner was trained on.
@@ -70,6 +71,7 @@ def main() -> None:
     parser.add_argument("--minus-samples", type=int, default=2)
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--categories", default="laptop,bucket,scissors,pliers,kettle")
+    parser.add_argument("--methods", default="cams,cams-", help="which of cams, cams- to run")
     parser.add_argument(
         "--merge", type=Path, nargs="*", default=[], help="table.json files of earlier runs"
     )
@@ -84,6 +86,7 @@ def main() -> None:
         for c in categories
         for i in test_instances(c, args.instances)
         for m, k in (("cams", args.samples), ("cams-", args.minus_samples))
+        if m in args.methods.split(",")
     ]
     job = functools.partial(run_request, preview=False, score=True)
     results = run_jobs(job, requests, args.workers, label=lambda r: f"{r.object} {r.method}")

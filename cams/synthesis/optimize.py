@@ -18,7 +18,8 @@ stage start's in the first half of the stage if it has one, else the end's), its
 is drawn to the target's patch (the released 2 mm Gaussian attraction); every hand vertex is
 pushed out of the parts and the table along the engine's signed distance; the wrist is kept
 near stage 1's, the joints smooth; in rounds of rising smoothness, as released. CAMS- (the
-paper's ablation) runs stage 2 without the attraction.
+paper's ablation without the contact-aware optimisation) stops after stage 1: the released
+stage 2 is one attraction term for contact and de-penetration, so the ablation has neither.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ class SynthesisSettings:
     Attributes:
         stage1_steps: Adam steps of stage 1 (the released code: 2,000 from H0 everywhere).
         stage1_lr: its learning rate (the released 0.05).
-        stage2_rounds: the smoothness coefficient of each stage-2 round (released:
+        stage2_rounds: the smoothness coefficient of each stage-2 round (none: stage 1 alone,
+            CAMS-; released:
             1, 1, 10, 10, 500, 500, with 500 steps each; with 60 steps a round and the
             released contact weight the hand stays 2-4 mm off its contacts, and Art falls to
             0.3-0.8 on the test instances).
@@ -60,7 +62,7 @@ class SynthesisSettings:
         penetration: weight of the signed-distance push-out (m^-2).
         self_penetration: weight of the fingers kept out of each other and the palm (m^-2).
         contact: weight of the patch attraction (the released 80 takes 3,000 steps to bring
-            the fingers onto their patches; 0 for CAMS-).
+            the fingers onto their patches).
     """
 
     stage1_steps: int = 200

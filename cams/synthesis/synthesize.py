@@ -93,7 +93,9 @@ def synthesize(
         start: the start hand H0; :func:`~cams.synthesis.default_start_hand` if None.
         samples: how many prior samples (each gives one motion).
         seed: seeds the planner's draws.
-        method: "cams", or "cams-" (stage 2 without the contact term, the paper's ablation).
+        method: "cams", or "cams-" (the paper's ablation without the contact-aware
+            optimisation: stage 1 alone. The released code's stage 2, FitContact, does contact
+            and de-penetration in one attraction term, so the ablation drops both).
         planner: a checkpoint (``.pt`` or ``.json``); the package's one for the category if None.
         hand: "builtin" or "mano" (which needs MANO's model file, ``mano_dir``).
         mano_dir: where MANO's model file is (else ``CAMS_MANO_DIR``).
@@ -119,7 +121,7 @@ def synthesize(
         raise InvalidInputError(f"samples must be a whole number >= 1, got {samples!r}")
     settings = settings or SynthesisSettings()
     if method == "cams-":
-        settings = replace(settings, contact=0.0)
+        settings = replace(settings, stage2_rounds=())
     model, _ = load_planner(planner, category=obj.category, hand=f"{hand} right")
     # The planner's canonical spaces are those of the procedural instances' part frames (a
     # URDF's may stand another way): turn the frames to theirs; the object moves the same.
