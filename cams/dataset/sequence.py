@@ -298,17 +298,13 @@ class _Solver:
 
     def variables(self, tracks: list[_Track]) -> Any:
         """The fit's variables of tracks of equal length, one sequence each."""
-        from cams.fitting import FitVariables, angles_to_raw
-        from cams.rotations import matrix_to_rotation_6d
+        from cams.fitting import track_variables
 
-        torch = self.torch
-        dtype = self.rig.model.v_template.dtype
-        rotation = torch.as_tensor(np.stack([t.rotation for t in tracks]), dtype=dtype)
-        angles = torch.as_tensor(np.stack([t.angles for t in tracks]), dtype=dtype)
-        return FitVariables(
-            rotation=matrix_to_rotation_6d(rotation),
-            wrist=torch.as_tensor(np.stack([t.wrist for t in tracks]), dtype=dtype),
-            raw=angles_to_raw(angles, self.rig.lower, self.rig.upper),
+        return track_variables(
+            self.rig,
+            np.stack([t.rotation for t in tracks]),
+            np.stack([t.wrist for t in tracks]),
+            np.stack([t.angles for t in tracks]),
         )
 
     def tracks(self, variables: Any) -> list[_Track]:

@@ -43,6 +43,7 @@ from cams.fitting.solver import (
     Progress,
     fit,
     initial_variables,
+    track_variables,
     variables_to_pose,
 )
 from cams.fitting.weights import STAGE2_SMOOTHNESS_ROUNDS, FitWeights
@@ -67,5 +68,6 @@ __all__ = [
     "matrix_to_angles",
     "relaxed_angles",
     "shared_rig",
+    "track_variables",
     "variables_to_pose",
 ]

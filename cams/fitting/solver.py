@@ -194,6 +194,21 @@ def initial_variables(
     )
 
 
+def track_variables(
+    hand: HandModel | HandRig, rotation: Any, wrist: Any, angles: Any
+) -> FitVariables:
+    """Fit variables of hands given in the fits' own terms: (S, T, 3, 3) global rotation
+    matrices, (S, T, 3) wrists and (S, T, 15, 3) anatomical finger angles (radians, inside the
+    limits; clamped a hair inside as :func:`~cams.fitting.bounded.angles_to_raw` does)."""
+    rig = _rig(hand)
+    dtype = rig.model.v_template.dtype
+    return FitVariables(
+        rotation=matrix_to_rotation_6d(torch.as_tensor(rotation, dtype=dtype)),
+        wrist=torch.as_tensor(wrist, dtype=dtype),
+        raw=angles_to_raw(torch.as_tensor(angles, dtype=dtype), rig.lower, rig.upper),
+    )
+
+
 def variables_to_pose(
     hand: HandModel | HandRig, variables: FitVariables
 ) -> tuple[torch.Tensor, torch.Tensor]:

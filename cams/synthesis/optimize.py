@@ -248,17 +248,9 @@ def _start_track(
 
 
 def _variables(rig: HandRig, track: Track) -> Any:
-    import torch
+    from cams.fitting import track_variables
 
-    from cams.fitting import FitVariables, angles_to_raw
-    from cams.rotations import matrix_to_rotation_6d
-
-    dtype = rig.model.v_template.dtype
-    return FitVariables(
-        rotation=matrix_to_rotation_6d(torch.as_tensor(track.rotation, dtype=dtype))[None],
-        wrist=torch.as_tensor(track.wrist, dtype=dtype)[None],
-        raw=angles_to_raw(torch.as_tensor(track.angles, dtype=dtype), rig.lower, rig.upper)[None],
-    )
+    return track_variables(rig, track.rotation[None], track.wrist[None], track.angles[None])
 
 
 def synthesize_hand(
