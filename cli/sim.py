@@ -36,6 +36,14 @@ def sim(
             "cams.viz) to this .gif path.",
         ),
     ] = None,
+    fps: Annotated[
+        float | None,
+        typer.Option(
+            help="Frames per second of the motion [default: MOTION_FPS].",
+            min=1e-3,
+            show_default=False,
+        ),
+    ] = None,
     mano_dir: ManoDirOpt = None,
 ) -> None:
     """Replay MOTION in MuJoCo with the object free (cams.simulation) and print, per stage
@@ -57,10 +65,11 @@ def sim(
 
     from cams.io.atomic import write_bytes_atomic
     from cams.motion import load_motion, motion_bytes
-    from cams.simulation import simulate_motion
+    from cams.simulation import SimSettings, simulate_motion
 
     motion = load_motion(motion_path)
-    result = simulate_motion(motion, mano_dir=mano_dir)
+    settings = SimSettings() if fps is None else SimSettings(fps=fps)
+    result = simulate_motion(motion, settings, mano_dir)
     table = Table(title=f"{motion_path.name}: the simulated object against the motion's")
     for column in ("stage", "end frame", "joint error (rad)", "root (mm)", "root (deg)"):
         table.add_column(column, justify="left" if column == "stage" else "right")
@@ -68,15 +77,16 @@ def sim(
         table.add_row(
             plain(motion.stage_names[k] if k < len(motion.stage_names) else str(k)),
             str(end),
-            f"{result.joint_errors[k]:.3f}",
+            f"{result.joint_errors[k]:.3f}" if result.joint_errors else "-",
             f"{1000 * result.root_position_errors[k]:.1f}",
             f"{result.root_rotation_errors[k]:.1f}",
         )
     console = Console()
     console.print(table)
+    largest = result.max_joint_error
     console.print(
-        f"approach displacement {1000 * result.approach_displacement:.1f} mm; largest joint "
-        f"error {result.max_joint_error:.3f} rad; "
+        f"approach displacement {1000 * result.approach_displacement:.1f} mm; "
+        + ("" if largest is None else f"largest joint error {largest:.3f} rad; ")
         + ("[green]success[/green]" if result.success else "[red]failure[/red]")
     )
     if out is None and video is None:

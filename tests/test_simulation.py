@@ -4,6 +4,7 @@ opens, pressed from above it does not; an object the hand never reaches stays pu
 
 import json
 import sys
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,9 +19,10 @@ from cams.objects.examples import example_goal_document
 from cams.objects.generators import generate
 from cams.objects.goals import parse_goals
 from cams.objects.model import ArticulatedObject, Part
-from cams.objects.trajectory import object_trajectory
+from cams.objects.trajectory import ObjectTrajectory, object_trajectory
 from cams.simulation import (
     DrivenBodies,
+    SimResult,
     SimSettings,
     SimulationUnavailableError,
     hand_bodies,
@@ -41,12 +43,12 @@ def _own_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("CAMS_CACHE_DIR", str(tmp_path / "cache"))
 
 
-def _box(half) -> np.ndarray:
+def _box(half: list[float]) -> np.ndarray:
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
     return corners * np.asarray(half, dtype=np.float64)
 
 
-def _at(position, rotation=None) -> np.ndarray:
+def _at(position: list[float], rotation: np.ndarray | None = None) -> np.ndarray:
     pose = np.eye(4)
     pose[:3, 3] = position
     if rotation is not None:
@@ -66,7 +68,7 @@ def _lifted() -> np.ndarray:
     return np.stack([_at([0, 0, 0.03 + z]) for z in LIFT])[:, None]
 
 
-def _fingertips(sides, squeeze=0.001) -> DrivenBodies:
+def _fingertips(sides: tuple[int, ...], squeeze: float = 0.001) -> DrivenBodies:
     """Fingertip cubes on the cube's +-x faces, ``squeeze`` inside them, rising with the lift."""
     paths = [
         np.stack([_at([side * (0.03 + 0.008 - squeeze), 0, 0.03 + z]) for z in LIFT])
@@ -75,13 +77,14 @@ def _fingertips(sides, squeeze=0.001) -> DrivenBodies:
     return DrivenBodies(tuple(TIP for _ in sides), np.stack(paths, axis=1))
 
 
-def _cube_replay(driven: DrivenBodies, planned: np.ndarray):
+def _cube_replay(driven: DrivenBodies, planned: np.ndarray) -> SimResult:
     return simulate(CUBE, planned, np.zeros((FRAMES, 0)), (), STAGES, driven, SimSettings())
 
 
 def test_two_opposed_fingertips_lift_the_box_and_one_does_not():
     held = _cube_replay(_fingertips((-1, 1)), _lifted())
     assert held.success
+    assert held.joint_errors == () and held.max_joint_error is None  # rigid: no joint
     assert held.part_poses[-1, 0, 2, 3] > 0.03 + 0.08  # it rose with the fingers
     alone = _cube_replay(_fingertips((1,)), _lifted())
     assert not alone.success
@@ -100,11 +103,16 @@ def test_an_object_the_hand_never_reaches_stays_put():
     assert moving.root_position_errors[-1] == pytest.approx(0.1, abs=2e-3)
 
 
-def _laptop_replay(from_above: bool):
+def _laptop() -> tuple[ArticulatedObject, ObjectTrajectory]:
+    """Laptop seed 4 (its lid overhangs the base by 5.8 mm) and its example opening."""
+    obj = generate("laptop", 4)
+    return obj, object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
+
+
+def _laptop_replay(from_above: bool) -> tuple[SimResult, ObjectTrajectory]:
     """A fingertip cube riding with the lid's intended opening, under its front lip (pushing it
     up) or on top of its front (pressing it shut)."""
-    obj = generate("laptop", 4)  # a lid overhanging its base by 5.8 mm
-    trajectory = object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
+    obj, trajectory = _laptop()
     poses = trajectory.part_poses
     lid = obj.parts[obj.part_names.index("lid")]
     world = lid.vertices @ poses[0, 1, :3, :3].T + poses[0, 1, :3, 3]
@@ -150,8 +158,7 @@ def test_the_hand_segments_wrap_the_hand():
     from cams.hand import create_hand_model
     from cams.motion import HandSpec, Motion, hand_segment_poses
 
-    obj = generate("laptop", 4)
-    trajectory = object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
+    obj, trajectory = _laptop()
     frames = trajectory.part_poses.shape[0]
     rng = np.random.default_rng(0)
     pose = np.zeros((frames, 48))
@@ -179,16 +186,27 @@ def test_the_hand_segments_wrap_the_hand():
         assert np.all(inside >= 0)
 
 
-def test_pieces_are_cached_by_mesh(tmp_path):
+def test_pieces_are_cached_by_mesh(monkeypatch):
+    import coacd
+
     first = convex_pieces(_box([0.02, 0.03, 0.04]), BOX_FACES)
-    assert len(list(cache_folder().glob("*.npz"))) == 1
-    again = convex_pieces(_box([0.02, 0.03, 0.04]), BOX_FACES)
+    (entry,) = cache_folder().glob("*.npz")
+
+    def no_second_run(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the cached decomposition was computed again")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(coacd, "run_coacd", no_second_run)
+        again = convex_pieces(_box([0.02, 0.03, 0.04]), BOX_FACES)
     assert len(again) == len(first)
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a, b)
     corners = np.concatenate(first)
     np.testing.assert_allclose(corners.min(axis=0), [-0.02, -0.03, -0.04], atol=2e-3)
     np.testing.assert_allclose(corners.max(axis=0), [0.02, 0.03, 0.04], atol=2e-3)
+    entry.write_bytes(b"not a zip file")  # a damaged entry is made again, not a crash
+    remade = convex_pieces(_box([0.02, 0.03, 0.04]), BOX_FACES)
+    assert len(remade) == len(first)
 
 
 def test_a_flat_part_cannot_be_decomposed():
@@ -203,12 +221,11 @@ def test_a_missing_simulator_says_how_to_install_it(monkeypatch):
         _cube_replay(_fingertips((-1, 1)), _lifted())
 
 
-def _away_motion():
+def _away_motion() -> tuple[Any, ObjectTrajectory]:
     """A laptop's opening with the hand 40 cm off: the lid cannot follow."""
     from cams.motion import HandSpec, Motion
 
-    obj = generate("laptop", 4)
-    trajectory = object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
+    obj, trajectory = _laptop()
     frames = trajectory.part_poses.shape[0]
     motion = Motion(
         HandSpec("builtin", "right", np.zeros(1)),

@@ -140,23 +140,17 @@ def _group(scores: list[FileScore]) -> dict[str, Any]:
         }
         replays = [s.sim for s in mine if s.sim is not None]
         if replays:
-            out[method].update(
-                {
-                    "sim_success": _mean([float(r["success"]) for r in replays]),
-                    "sim_joint_error": _mean(
-                        [max(r["joint_errors"], default=0.0) for r in replays]
-                    ),
-                    "sim_max_joint_error": _mean([r["max_joint_error"] for r in replays]),
-                    "sim_root_position_error": _mean(
-                        [max(r["root_position_errors"], default=0.0) for r in replays]
-                    ),
-                    "sim_root_rotation_error": _mean(
-                        [max(r["root_rotation_errors"], default=0.0) for r in replays]
-                    ),
-                    "sim_approach_displacement": _mean(
-                        [r["approach_displacement"] for r in replays]
-                    ),
-                }
+            out[method]["sim_success"] = _mean([float(r["success"]) for r in replays])
+            # The worst stage end of each sequence (rigid objects have no joint errors).
+            for key, field in (
+                ("sim_joint_error", "joint_errors"),
+                ("sim_root_position_error", "root_position_errors"),
+                ("sim_root_rotation_error", "root_rotation_errors"),
+            ):
+                out[method][key] = _mean([max(r[field]) if r[field] else None for r in replays])
+            out[method]["sim_max_joint_error"] = _mean([r["max_joint_error"] for r in replays])
+            out[method]["sim_approach_displacement"] = _mean(
+                [r["approach_displacement"] for r in replays]
             )
     return out
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -47,22 +48,28 @@ def cache_folder() -> Path:
 
 
 def _key(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """The mesh, its shapes, the settings, the sliver filter and CoACD's version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        made_by = version("coacd")
+    except PackageNotFoundError:
+        made_by = "unknown"
     digest = hashlib.sha256()
+    digest.update(repr((vertices.shape, faces.shape)).encode())
     digest.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
-    digest.update(repr(sorted(DECOMPOSITION.items())).encode())
+    digest.update(repr((sorted(DECOMPOSITION.items()), _MIN_THICKNESS, made_by)).encode())
     return digest.hexdigest()[:32]
 
 
 def _thickness(points: np.ndarray) -> float:
-    """The smallest extent of ``points`` along their principal axes."""
-    centred = points - points.mean(axis=0)
+    """The smallest extent of ``points`` along their principal axes (0 for fewer than 4)."""
     if len(points) < 4:
         return 0.0
-    singular = np.linalg.svd(centred, compute_uv=False)
+    centred = points - points.mean(axis=0)
     axes = np.linalg.svd(centred, full_matrices=False)[2]
-    spans = np.ptp(centred @ axes.T, axis=0)
-    return float(spans.min()) if singular[-1] > 0 else 0.0
+    return float(np.ptp(centred @ axes.T, axis=0).min())
 
 
 def convex_pieces(
@@ -93,7 +100,7 @@ def convex_pieces(
         try:
             with np.load(path) as stored:
                 return [stored[f"piece_{k}"] for k in range(len(stored.files))]
-        except (OSError, ValueError, KeyError):
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             pass  # a damaged entry is made again
     coacd = require("coacd")
     coacd.set_log_level("error")

@@ -44,6 +44,12 @@ from cams.objects.model import ArticulatedObject, Joint
 from cams.simulation.decompose import convex_pieces
 from cams.simulation.extra import require
 
+#: The MJCF name of the object's free root joint.
+_ROOT_JOINT = "object_root"
+#: The smallest joint tolerance (radians): a joint the task barely moves (or one with no
+#: range) is not failed by a soft joint limit's give.
+_MIN_JOINT_TOLERANCE = 0.02
+
 __all__ = [
     "DrivenBodies",
     "SimResult",
@@ -80,7 +86,8 @@ class SimSettings:
             metre, so a pad pressed ``r`` deep holds by friction when ``2 mu r / tau^2 > g``:
             from 0.35 mm at 5 ms (at MuJoCo's default 20 ms: 5.6 mm, deeper than any grasp).
         joint_tolerance: a joint succeeds within this share of the task's range (the range
-            the motion moves it through; the joint's limits when it does not move).
+            the motion moves it through; the joint's limits when it does not move), and never
+            less than 0.02 rad.
         position_tolerance: the root succeeds within this distance, metres.
         rotation_tolerance: the root succeeds within this angle, degrees.
         fps: the motion's frame rate.
@@ -139,8 +146,10 @@ class SimResult:
     Attributes:
         success: every stage's end within the tolerances (:class:`SimSettings`).
         stage_ends: the frames checked (each stage's last frame).
-        joint_errors: per stage end, the largest task-joint error, radians (0 without joints).
-        max_joint_error: the largest task-joint error over every frame, radians.
+        joint_errors: per stage end, the largest task-joint error, radians (empty for a rigid
+            object).
+        max_joint_error: the largest task-joint error over every frame, radians (None for a
+            rigid object).
         root_position_errors: per stage end, the root's position error, metres.
         root_rotation_errors: per stage end, the root's rotation error, degrees.
         approach_displacement: the farthest any part's origin moved from where the motion has
@@ -152,7 +161,7 @@ class SimResult:
     success: bool
     stage_ends: tuple[int, ...]
     joint_errors: tuple[float, ...]
-    max_joint_error: float
+    max_joint_error: float | None
     root_position_errors: tuple[float, ...]
     root_rotation_errors: tuple[float, ...]
     approach_displacement: float
@@ -197,17 +206,15 @@ class DrivenBodies:
     Attributes:
         hulls: K convex shapes, each its (N, 3) corners in its body's own frame.
         poses: (T, K, 4, 4) each body's world pose per motion frame.
-        margin: each shape presses on a surface this close (metres; the hand's soft skin).
+
+    They press on a surface within :attr:`SimSettings.skin` of it.
     """
 
     hulls: tuple[np.ndarray, ...]
     poses: np.ndarray
-    margin: float = CONTACT_DISTANCE
 
 
-def hand_bodies(
-    motion: Motion, mano_dir: str | os.PathLike[str] | None = None, margin: float = CONTACT_DISTANCE
-) -> DrivenBodies:
+def hand_bodies(motion: Motion, mano_dir: str | os.PathLike[str] | None = None) -> DrivenBodies:
     """The motion's hand as 16 driven segments (palm and phalanges): each the hull of the
     vertices its bone moves most, in the bone's frame at the grasp frame (the end of the first
     stage), where the hand's shape matters most."""
@@ -228,7 +235,7 @@ def hand_bodies(
         pose = transforms[grasp, k]
         hulls.append((mine - pose[:3, 3]) @ pose[:3, :3])
         kept.append(k)
-    return DrivenBodies(tuple(hulls), transforms[:, kept], margin)
+    return DrivenBodies(tuple(hulls), transforms[:, kept])
 
 
 def build_scene(
@@ -249,6 +256,8 @@ def build_scene(
     # Contact filter: object pieces (type 1) touch the driven bodies (2) and the table (4);
     # driven bodies touch only the object; parts of one object do not touch each other.
     piece = f'contype="1" conaffinity="6" condim="3" {friction} density="{settings.density:.6g}"'
+    # Bodies and joints are named by index (part3, joint0): a part's own name may hold any
+    # character, and MJCF is XML.
     bodies: dict[str, list[str]] = {}
     for k, part in enumerate(obj.parts):
         pieces = convex_pieces(part.vertices, part.faces, f"part {part.name!r}", cache)
@@ -261,6 +270,9 @@ def build_scene(
     for joint in obj.joints:
         children.setdefault(joint.parent, []).append(joint)
 
+    names = obj.part_names
+    joint_index = {joint.name: j for j, joint in enumerate(obj.joints)}
+
     def body(name: str, pose: np.ndarray, joint: Joint | None) -> str:
         inner = list(bodies[name])
         if joint is None:
@@ -268,19 +280,22 @@ def build_scene(
         elif joint.kind == "revolute":
             inner.insert(
                 0,
-                f'<joint name="j_{joint.name}" type="hinge" axis="{_numbers(joint.axis)}" '
+                f'<joint name="joint{joint_index[joint.name]}" type="hinge" '
+                f'axis="{_numbers(joint.axis)}" '
                 f'range="{joint.lower:.9g} {joint.upper:.9g}" limited="true" '
                 f'damping="{settings.damping:.6g}"/>',
             )
         for child in children.get(name, []):
             inner.append(body(child.child, child.origin, child))
-        return f'<body name="part_{name}" {_pose_attributes(pose)}>{"".join(inner)}</body>'
+        return (
+            f'<body name="part{names.index(name)}" {_pose_attributes(pose)}>{"".join(inner)}</body>'
+        )
 
     object_xml = body(obj.parts[0].name, start_pose, None)
     driven_xml = []
     shape = (
         f'contype="2" conaffinity="0" condim="3" {friction} '
-        f'density="{settings.hand_density:.6g}" margin="{driven.margin:.6g}" '
+        f'density="{settings.hand_density:.6g}" margin="{settings.skin:.6g}" '
         # The skin's contact time constant, which outweighs the object's default softness in
         # the pair's average.
         f'solref="{settings.skin_time_constant:.6g} 1" solmix="1000"'
@@ -305,9 +320,6 @@ def build_scene(
     )
 
 
-_ROOT_JOINT = "object_root"
-
-
 def simulate_motion(
     motion: Motion,
     settings: SimSettings | None = None,
@@ -329,7 +341,7 @@ def simulate_motion(
         motion.joint_values,
         motion.joint_names,
         motion.stage_boundaries,
-        hand_bodies(motion, mano_dir, settings.skin),
+        hand_bodies(motion, mano_dir),
         settings,
         cache,
     )
@@ -372,18 +384,22 @@ def simulate(
     def address(kind: Any, name: str) -> int:
         return int(mujoco.mj_name2id(model, kind, name))
 
+    joint_index = {joint.name: j for j, joint in enumerate(obj.joints)}
     _hold_hinges(
         mujoco,
         model,
         data,
-        [address(mujoco.mjtObj.mjOBJ_JOINT, f"j_{j.name}") for j in obj.revolute_joints],
+        [
+            address(mujoco.mjtObj.mjOBJ_JOINT, f"joint{joint_index[j.name]}")
+            for j in obj.revolute_joints
+        ],
         settings.hinge_hold,
     )
 
-    part_ids = [address(mujoco.mjtObj.mjOBJ_BODY, f"part_{p.name}") for p in obj.parts]
+    part_ids = [address(mujoco.mjtObj.mjOBJ_BODY, f"part{k}") for k in range(len(obj.parts))]
     root = int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, _ROOT_JOINT)])
     joints = [
-        int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, f"j_{name}")])
+        int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, f"joint{joint_index[name]}")])
         for name in joint_names
     ]
     free = [
@@ -395,7 +411,7 @@ def simulate(
     positions, linear, rotations, angular = _drive_plan(driven.poses, settings.fps)
 
     def drive(frame: int, weight: float, still: bool = False) -> None:
-        interval = min(frame, frames - 2)
+        interval = frame  # drive() is called for frames 0 .. frames - 2 (and 0 to settle)
         if frames < 2 or still:
             position, rotation = positions[frame], rotations[frame]
             velocity = spin = np.zeros_like(positions[frame])
@@ -444,8 +460,9 @@ def simulate(
 
 def _hold_hinges(mujoco: Any, model: Any, data: Any, joints: list[int], hold: float) -> None:
     """Give each hinge a friction torque ``hold`` times the largest torque gravity can put on
-    the parts it carries (their weight times their centre of mass's distance from the axis),
-    so that a lid left open stays open, as a laptop's hinge holds it."""
+    the parts it carries (their weight times their centre of mass's distance from the axis,
+    times the sine of the axis's angle from the vertical: nothing about a vertical pivot), so
+    that a lid left open stays open, as a laptop's hinge holds it."""
     mujoco.mj_forward(model, data)
     for joint in joints:
         body = int(model.jnt_bodyid[joint])
@@ -453,7 +470,8 @@ def _hold_hinges(mujoco: Any, model: Any, data: Any, joints: list[int], hold: fl
         offset = data.subtree_com[body] - data.xanchor[joint]
         lever = float(np.linalg.norm(offset - (offset @ axis) * axis))
         weight = float(model.body_subtreemass[body]) * GRAVITY
-        model.dof_frictionloss[model.jnt_dofadr[joint]] = hold * weight * lever
+        tilt = float(np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0])))
+        model.dof_frictionloss[model.jnt_dofadr[joint]] = hold * weight * lever * tilt
 
 
 def _drive_plan(poses: np.ndarray, fps: float) -> tuple[np.ndarray, ...]:
@@ -485,12 +503,13 @@ def _measure(
         span = np.ptp(intended, axis=0)
         limits = np.array([obj.joint(n).upper - obj.joint(n).lower for n in joint_names])
         span = np.where(span > 1e-6, span, limits)
+        tolerance = np.maximum(settings.joint_tolerance * span, _MIN_JOINT_TOLERANCE)
         errors = np.abs(values - intended)
-        joint_errors = tuple(float(errors[e].max()) for e in ends)
-        max_joint = float(errors.max())
-        joints_ok = all(bool(np.all(errors[e] <= settings.joint_tolerance * span)) for e in ends)
-    else:
-        joint_errors, max_joint, joints_ok = tuple(0.0 for _ in ends), 0.0, True
+        joint_errors: tuple[float, ...] = tuple(float(errors[e].max()) for e in ends)
+        max_joint: float | None = float(errors.max())
+        joints_ok = all(bool(np.all(errors[e] <= tolerance)) for e in ends)
+    else:  # a rigid object: no joint to err
+        joint_errors, max_joint, joints_ok = (), None, True
     root, wanted = poses[:, 0], planned[:, 0]
     position = np.linalg.norm(root[:, :3, 3] - wanted[:, :3, 3], axis=-1)
     turned = angular_displacement(wanted[:, :3, :3], root[:, :3, :3])
