@@ -58,3 +58,11 @@ PackageDirOpt = Annotated[
         show_default=False,
     ),
 ]
+FpsOpt = Annotated[
+    float | None,
+    typer.Option(
+        help="Frames per second of the motions [default: the scorer's, MOTION_FPS].",
+        min=1e-3,
+        show_default=False,
+    ),
+]

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from cli._console import plain, print_error, print_note, stderr_console
-from cli._options import ManoDirOpt, SeedOpt, WorkersOpt
+from cli._options import FpsOpt, ManoDirOpt, SeedOpt, WorkersOpt
 
 if TYPE_CHECKING:
     from rich.table import Table
@@ -69,14 +69,7 @@ def score(
         Path | None, typer.Option("--json", help="Also write the scores as JSON to this file.")
     ] = None,
     workers: WorkersOpt = 0,
-    fps: Annotated[
-        float | None,
-        typer.Option(
-            help="Frames per second of the motions [default: the scorer's, MOTION_FPS].",
-            min=1e-3,
-            show_default=False,
-        ),
-    ] = None,
+    fps: FpsOpt = None,
     seed: SeedOpt = 0,
     mano_dir: ManoDirOpt = None,
     sim: Annotated[

@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from cli._console import plain, print_error
-from cli._options import ManoDirOpt
+from cli._options import FpsOpt, ManoDirOpt
 
 #: Exit status on bad input (as click's usage errors).
 _EXIT_BAD_INPUT = 2
@@ -36,14 +36,7 @@ def sim(
             "cams.viz) to this .gif path.",
         ),
     ] = None,
-    fps: Annotated[
-        float | None,
-        typer.Option(
-            help="Frames per second of the motion [default: MOTION_FPS].",
-            min=1e-3,
-            show_default=False,
-        ),
-    ] = None,
+    fps: FpsOpt = None,
     mano_dir: ManoDirOpt = None,
 ) -> None:
     """Replay MOTION in MuJoCo with the object free (cams.simulation) and print, per stage

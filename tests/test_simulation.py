@@ -109,6 +109,25 @@ def _laptop() -> tuple[ArticulatedObject, ObjectTrajectory]:
     return obj, object_trajectory(obj, parse_goals(example_goal_document("laptop"), obj))
 
 
+def _laptop_motion(pose: np.ndarray, wrist: np.ndarray, method: str = "unknown") -> Any:
+    """The built-in hand along ``pose`` (T, 48) and ``wrist`` (T, 3), with :func:`_laptop`."""
+    from cams.motion import HandSpec, Motion
+
+    obj, trajectory = _laptop()
+    return Motion(
+        HandSpec("builtin", "right", np.zeros(1)),
+        pose,
+        wrist,
+        obj,
+        trajectory.part_poses,
+        trajectory.joint_values,
+        trajectory.joint_names,
+        trajectory.stage_boundaries,
+        trajectory.stage_names,
+        method=method,
+    )
+
+
 def _laptop_replay(from_above: bool) -> tuple[SimResult, ObjectTrajectory]:
     """A fingertip cube riding with the lid's intended opening, under its front lip (pushing it
     up) or on top of its front (pressing it shut)."""
@@ -156,25 +175,15 @@ def test_the_hand_segments_wrap_the_hand():
     from scipy.spatial import Delaunay
 
     from cams.hand import create_hand_model
-    from cams.motion import HandSpec, Motion, hand_segment_poses
+    from cams.motion import hand_segment_poses
 
-    obj, trajectory = _laptop()
+    _, trajectory = _laptop()
     frames = trajectory.part_poses.shape[0]
     rng = np.random.default_rng(0)
     pose = np.zeros((frames, 48))
     pose[:, 3:] = rng.uniform(0.0, 0.3, size=(frames, 45))
     wrist = np.tile([0.0, -0.3, 0.3], (frames, 1))
-    motion = Motion(
-        HandSpec("builtin", "right", np.zeros(1)),
-        pose,
-        wrist,
-        obj,
-        trajectory.part_poses,
-        trajectory.joint_values,
-        trajectory.joint_names,
-        trajectory.stage_boundaries,
-        trajectory.stage_names,
-    )
+    motion = _laptop_motion(pose, wrist)
     bodies = hand_bodies(motion)
     _, vertices = hand_segment_poses(motion)
     segment = create_hand_model(dtype=torch.float64).vertex_segment.numpy()
@@ -223,23 +232,11 @@ def test_a_missing_simulator_says_how_to_install_it(monkeypatch):
 
 def _away_motion() -> tuple[Any, ObjectTrajectory]:
     """A laptop's opening with the hand 40 cm off: the lid cannot follow."""
-    from cams.motion import HandSpec, Motion
 
-    obj, trajectory = _laptop()
+    _, trajectory = _laptop()
     frames = trajectory.part_poses.shape[0]
-    motion = Motion(
-        HandSpec("builtin", "right", np.zeros(1)),
-        np.zeros((frames, 48)),
-        np.tile([0.0, -0.4, 0.4], (frames, 1)),
-        obj,
-        trajectory.part_poses,
-        trajectory.joint_values,
-        trajectory.joint_names,
-        trajectory.stage_boundaries,
-        trajectory.stage_names,
-        method="away",
-    )
-    return motion, trajectory
+    wrist = np.tile([0.0, -0.4, 0.4], (frames, 1))
+    return _laptop_motion(np.zeros((frames, 48)), wrist, "away"), trajectory
 
 
 def test_score_sim_adds_the_replay_to_the_table_and_json(tmp_path, monkeypatch):
