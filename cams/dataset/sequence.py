@@ -221,8 +221,8 @@ def _rig(kind: str, mano_dir: str | None) -> Any:
     return shared_rig(kind, mano_dir)
 
 
-def _mode(category: str, name: str, folder: str | None) -> GraspMode:
-    modes = load_grasp_modes(category, folder)
+def _mode(category: str, name: str, modes: tuple[GraspMode, ...]) -> GraspMode:
+    """The mode of ``category`` called ``name``, among its ``modes``."""
     for mode in modes:
         if mode.name == name:
             return mode
@@ -994,8 +994,8 @@ def generate_sequences(
     if first.hand not in HAND_KINDS:
         raise InvalidInputError(f"hand must be one of {list(HAND_KINDS)}, got {first.hand!r}")
     folder = None if modes_folder is None else os.fspath(modes_folder)
-    modes = [_mode(spec.category, spec.mode, folder) for spec in specs]
     every_mode = load_grasp_modes(first.category, folder)
+    modes = [_mode(spec.category, spec.mode, every_mode) for spec in specs]
     with _one_torch_thread():
         return _generate(
             list(specs),

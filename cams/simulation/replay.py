@@ -195,6 +195,12 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
 
 
+def _joint_name(obj: ArticulatedObject, name: str) -> str:
+    """The MJCF name of ``obj``'s joint ``name``: by index, since a part's or joint's own name
+    may hold any character, and MJCF is XML (bodies likewise: ``part3``)."""
+    return f"joint{[j.name for j in obj.joints].index(name)}"
+
+
 def _pose_attributes(pose: np.ndarray) -> str:
     return f'pos="{_numbers(pose[:3, 3])}" quat="{_numbers(_quat(pose[:3, :3]))}"'
 
@@ -256,8 +262,6 @@ def build_scene(
     # Contact filter: object pieces (type 1) touch the driven bodies (2) and the table (4);
     # driven bodies touch only the object; parts of one object do not touch each other.
     piece = f'contype="1" conaffinity="6" condim="3" {friction} density="{settings.density:.6g}"'
-    # Bodies and joints are named by index (part3, joint0): a part's own name may hold any
-    # character, and MJCF is XML.
     bodies: dict[str, list[str]] = {}
     for k, part in enumerate(obj.parts):
         pieces = convex_pieces(part.vertices, part.faces, f"part {part.name!r}", cache)
@@ -271,7 +275,6 @@ def build_scene(
         children.setdefault(joint.parent, []).append(joint)
 
     names = obj.part_names
-    joint_index = {joint.name: j for j, joint in enumerate(obj.joints)}
 
     def body(name: str, pose: np.ndarray, joint: Joint | None) -> str:
         inner = list(bodies[name])
@@ -280,7 +283,7 @@ def build_scene(
         elif joint.kind == "revolute":
             inner.insert(
                 0,
-                f'<joint name="joint{joint_index[joint.name]}" type="hinge" '
+                f'<joint name="{_joint_name(obj, joint.name)}" type="hinge" '
                 f'axis="{_numbers(joint.axis)}" '
                 f'range="{joint.lower:.9g} {joint.upper:.9g}" limited="true" '
                 f'damping="{settings.damping:.6g}"/>',
@@ -384,22 +387,14 @@ def simulate(
     def address(kind: Any, name: str) -> int:
         return int(mujoco.mj_name2id(model, kind, name))
 
-    joint_index = {joint.name: j for j, joint in enumerate(obj.joints)}
-    _hold_hinges(
-        mujoco,
-        model,
-        data,
-        [
-            address(mujoco.mjtObj.mjOBJ_JOINT, f"joint{joint_index[j.name]}")
-            for j in obj.revolute_joints
-        ],
-        settings.hinge_hold,
-    )
+    hinges = [
+        address(mujoco.mjtObj.mjOBJ_JOINT, _joint_name(obj, j.name)) for j in obj.revolute_joints
+    ]
+    _hold_hinges(mujoco, model, data, hinges, settings.hinge_hold)
 
     part_ids = [address(mujoco.mjtObj.mjOBJ_BODY, f"part{k}") for k in range(len(obj.parts))]
-    root = int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, _ROOT_JOINT)])
     joints = [
-        int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, f"joint{joint_index[name]}")])
+        int(model.jnt_qposadr[address(mujoco.mjtObj.mjOBJ_JOINT, _joint_name(obj, name))])
         for name in joint_names
     ]
     free = [
@@ -411,16 +406,15 @@ def simulate(
     positions, linear, rotations, angular = _drive_plan(driven.poses, settings.fps)
 
     def drive(frame: int, weight: float, still: bool = False) -> None:
-        interval = frame  # drive() is called for frames 0 .. frames - 2 (and 0 to settle)
         if frames < 2 or still:
             position, rotation = positions[frame], rotations[frame]
             velocity = spin = np.zeros_like(positions[frame])
         else:
-            position = positions[frame] + weight * linear[interval] / settings.fps
+            position = positions[frame] + weight * linear[frame] / settings.fps
             rotation = rotations[frame] @ axis_angle_to_matrix(
-                weight * angular[interval] / settings.fps
+                weight * angular[frame] / settings.fps
             )
-            velocity, spin = linear[interval], angular[interval]
+            velocity, spin = linear[frame], angular[frame]
         quats = _quat(rotation)
         for k in range(len(qpos)):
             data.qpos[qpos[k] : qpos[k] + 3] = position[k]
@@ -428,8 +422,7 @@ def simulate(
             data.qvel[qvel[k] : qvel[k] + 3] = velocity[k]
             data.qvel[qvel[k] + 3 : qvel[k] + 6] = spin[k]  # a free joint's spin: body frame
 
-    data.qpos[root : root + 3] = part_poses[0, 0, :3, 3]
-    data.qpos[root + 3 : root + 7] = _quat(part_poses[0, 0, :3, :3])
+    # The root starts where the MJCF puts it (frame 0's pose); the joints at frame 0's values.
     for adr, value in zip(joints, joint_values[0], strict=True):
         data.qpos[adr] = value
     for _ in range(round(settings.settle_seconds * settings.fps * settings.substeps)):
