@@ -1,4 +1,4 @@
-"""``cams train``: the CVAE planner from a training file of ``cams preprocess``.
+"""``cams train``: the CVAE planner (or a baseline) from a training file of ``cams preprocess``.
 
 Only typer, the standard library and the CLI's own helpers are imported here: torch and the
 planner are imported when the command runs.
@@ -31,9 +31,24 @@ def train(
         ),
     ],
     out: Annotated[Path, typer.Option("--out", help="Folder for checkpoints, cards and logs.")],
-    epochs: Annotated[int, typer.Option("--epochs", min=1, help="Epochs to train.")] = 300,
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method",
+            help="cams (the planner), grasptta or manipnet (the paper's baselines).",
+        ),
+    ] = "cams",
+    epochs: Annotated[
+        int | None,
+        typer.Option("--epochs", min=1, help="Epochs to train. [default: cams 300, baselines 60]"),
+    ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Global batch.")] = 64,
-    lr: Annotated[float, typer.Option("--lr", min=0.0, help="AdamW learning rate.")] = 1e-4,
+    lr: Annotated[
+        float | None,
+        typer.Option(
+            "--lr", min=0.0, help="AdamW learning rate. [default: cams 1e-4, baselines 1e-3]"
+        ),
+    ] = None,
     device: Annotated[str, typer.Option("--device", help="cpu or cuda.")] = "cpu",
     schedule: Annotated[
         str,
@@ -52,18 +67,26 @@ def train(
     ] = False,
     seed: SeedOpt = 0,
 ) -> None:
-    """Train the planner of one category (or all five in turn), validating on the test
-    instances every epoch. Under `torchrun --nproc_per_node N` it trains data-parallel."""
+    """Train the planner of one category (or all five in turn), or a baseline's network,
+    validating on the test instances every epoch. Under `torchrun --nproc_per_node N` the
+    planner trains data-parallel."""
     import os
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TimeElapsedColumn
 
+    from cams.baselines import BASELINE_TRAINERS, BaselineSettings
     from cams.errors import InvalidInputError
     from cams.objects import CATEGORIES
     from cams.planner import TrainSettings, load_training_data, planner_widths, train_planner
     from cams.planner.train import SCHEDULES
     from cams.representation.preprocess import read_training_file
 
+    if method != "cams" and method not in BASELINE_TRAINERS:
+        print_error(f"unknown method {method!r}; give cams, grasptta or manipnet")
+        raise typer.Exit(_EXIT_BAD_INPUT)
+    if method != "cams" and (resume or device != "cpu"):
+        print_error("--resume and --device are the planner's; the baselines train on the CPU")
+        raise typer.Exit(_EXIT_BAD_INPUT)
     if category != "all" and category not in CATEGORIES:
         print_error(f"unknown category {category!r}; give one of {', '.join(CATEGORIES)} or all")
         raise typer.Exit(_EXIT_BAD_INPUT)
@@ -96,6 +119,10 @@ def train(
         raise typer.Exit(_EXIT_BAD_INPUT)
     for name in missing:
         print_error(f"skipping {name}: no training file for it in {str(data)!r}")
+    defaults = TrainSettings() if method == "cams" else BaselineSettings()
+    epochs = epochs or defaults.epochs
+    lr = defaults.learning_rate if lr is None else lr
+    baseline = BaselineSettings(epochs=epochs, batch_size=batch_size, learning_rate=lr, seed=seed)
     settings = TrainSettings(
         epochs=epochs,
         batch_size=batch_size,
@@ -134,6 +161,18 @@ def train(
                     terms=f"loss {row['train_loss']:.3g} ({shown}){val}",
                 )
 
+            if method != "cams":
+                card = BASELINE_TRAINERS[method](training, out, baseline, report)
+                v = card["validation"]
+                stderr_console().print(
+                    plain(
+                        f"{name} {method}: {epochs} epochs; test joint error "
+                        f"{v.get('joint_error_m', float('nan')):.4f} m -> "
+                        f"{out / f'{name}-{method}.pt'}"
+                    ),
+                    soft_wrap=True,
+                )
+                continue
             card = train_planner(training, out, settings, resume=resume, report=report)
             if rank0:
                 v = card.get("validation", {})

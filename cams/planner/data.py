@@ -28,6 +28,8 @@ _FIELDS = (
     "targets", "goals", "start_hand", "even_start", "even_end", "even_contact", "even_near",
     "random_times", "random_start", "random_end", "random_contact", "random_near",
 )  # fmt: skip
+#: Arrays the baselines (cams.baselines) read besides: whole motions and the normalisation.
+_WHOLE = ("stage_frames", "frame_hands", "frame_parts", "frame_count", "npcs_lower", "npcs_upper")
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,7 @@ def load_training_data(path: str | os.PathLike[str]) -> TrainingData:
     tensors = {
         name: torch.as_tensor(np.asarray(value, dtype=np.float32))
         for name, value in arrays.items()
-        if name in (*_FIELDS, "points", "even_times")
+        if name in (*_FIELDS, *_WHOLE, "points", "even_times")
     }
     instance = torch.as_tensor(arrays["instance"], dtype=torch.int64)
     records = manifest.get("sequences", [])

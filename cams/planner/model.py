@@ -85,7 +85,8 @@ def temporal_encoding(t: Tensor, frequencies: int) -> Tensor:
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
-def _mlp(widths: list[int]) -> nn.Sequential:
+def mlp(widths: list[int]) -> nn.Sequential:
+    """Linear layers of the given widths with ELU between them."""
     layers: list[nn.Module] = []
     for i in range(len(widths) - 1):
         layers.append(nn.Linear(widths[i], widths[i + 1]))
@@ -107,12 +108,13 @@ class _GroupedLinear(nn.Module):
         return torch.einsum("...gi,gio->...go", x, self.weight) + self.bias
 
 
-class _PointNet(nn.Module):
-    """Per-point MLP (6 -> 64 -> 128 -> point_dim), max-pooled: one feature per part."""
+class PointNet(nn.Module):
+    """Per-point MLP (6 -> 64 -> 128 -> point_dim), max-pooled: one feature per part (or per
+    cloud, of ``inputs`` channels a point)."""
 
-    def __init__(self, out: int) -> None:
+    def __init__(self, out: int, inputs: int = 6) -> None:
         super().__init__()
-        self.mlp = _mlp([6, 64, 128, out])
+        self.mlp = mlp([inputs, 64, 128, out])
 
     def forward(self, points: Tensor) -> Tensor:  # (B, P, M, 6) -> (B, P, out)
         return self.mlp(points).amax(dim=-2)
@@ -138,18 +140,18 @@ class CamsCvae(nn.Module):
         super().__init__()
         self.config = c = config
         groups = c.stages * c.parts
-        self.point_net = _PointNet(c.point_dim)
-        self.condition = _mlp(
+        self.point_net = PointNet(c.point_dim)
+        self.condition = mlp(
             [c.parts * c.point_dim + (c.stages + 1) * c.parts * _GOAL + _HAND, 128, c.condition_dim]
         )
         token_in = 2 * _FINGERS * 15 + 2 * _FINGERS + 2 * c.frequencies + groups
-        self.token = _mlp([token_in, c.token_width, c.token_width])
+        self.token = mlp([token_in, c.token_width, c.token_width])
         target_count = (c.stages + 1) * c.parts * _FINGERS * TARGET_SLOTS
         # The targets get a branch of their own: mixed raw into the pooled sample tokens, the
         # encoder is slow to pass a sample's own contact placement on to z.
-        self.target_encoder = _mlp([target_count, c.encoder_width, c.encoder_width])
+        self.target_encoder = mlp([target_count, c.encoder_width, c.encoder_width])
         encoder_in = groups * 2 * c.token_width + c.encoder_width + c.condition_dim
-        self.encoder = _mlp([encoder_in, c.encoder_width, c.encoder_width, 2 * c.latent_dim])
+        self.encoder = mlp([encoder_in, c.encoder_width, c.encoder_width, 2 * c.latent_dim])
         # Start the posterior narrow (sigma ~ 0.14): with sigma ~ 1 the decoder first learns to
         # ignore z, and the latent is slow to carry a sample's own contact placement after.
         last = self.encoder[-1]
@@ -157,7 +159,7 @@ class CamsCvae(nn.Module):
         with torch.no_grad():
             last.bias[c.latent_dim :] = _INITIAL_LOG_VARIANCE
         decoder_in = c.latent_dim + c.condition_dim
-        self.targets = _mlp(
+        self.targets = mlp(
             [
                 decoder_in,
                 c.target_width,

@@ -20,6 +20,10 @@ goals              (N, S + 1, P, 9)             part poses at the transitions (6
 start_hand         (N, 54)                      H0 (6D rotation, wrist, finger pose)
 hand_shape         (N, B)                       the hand's shape coefficients
 stage_frames       (N, S)                       frames per stage
+frame_hands        (N, F, 54)                   the hand at every frame, in the goals' frame
+frame_parts        (N, F, P, 9)                 the parts' poses at every frame (6D + t), ditto
+frame_count        (N,)                         frames of each sequence (F: the longest; the
+                                                rest repeat their last frame)
 instance           (N,)                         row of ``points`` / ``npcs_*`` it shows
 points             (I, P, M, 6)                 surface points (NPCS) and normals
 npcs_lower/upper   (I, P, 3)                    each part's normalisation (metres)
@@ -63,7 +67,7 @@ __all__ = [
 ]
 
 PREPROCESS_FORMAT = "cams-representation"
-PREPROCESS_VERSION = 1
+PREPROCESS_VERSION = 2
 
 #: Arrays of one sequence, stacked over the file's sequences.
 _PER_SEQUENCE = (
@@ -71,6 +75,15 @@ _PER_SEQUENCE = (
     "random_end", "even_contact", "even_near", "random_contact", "random_near", "goals",
     "start_hand", "hand_shape", "stage_frames",
 )  # fmt: skip
+
+
+#: Arrays of every frame of one sequence, padded to the longest sequence.
+_PER_FRAME = ("frame_hands", "frame_parts")
+
+
+def _pad_frames(values: np.ndarray, frames: int) -> np.ndarray:
+    """``values`` (F, ...) made ``frames`` long by repeating its last frame."""
+    return np.concatenate([values, np.repeat(values[-1:], frames - len(values), axis=0)])
 
 
 #: One sequence to represent: a motion file, or an imported (name, motion).
@@ -183,7 +196,7 @@ def _sequence_seed(seed: int, name: str) -> np.random.SeedSequence:
 
 def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) -> dict[str, Any]:
     """One sequence's arrays and facts (the worker job); a bad one answers why, not arrays."""
-    from cams.representation.sequence import represent_motion
+    from cams.representation.sequence import hands_in_frame, poses_in_frame, represent_motion
 
     name = _name(item)
     try:
@@ -192,6 +205,7 @@ def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) ->
     except (MotionFileError, InvalidInputError, FileNotFoundError, OSError) as err:
         return {"file": name, "skipped": str(err)}
     obj = motion.object
+    first = motion.part_poses[0, 0]  # the goals' frame (planner_condition)
     arrays = {
         "targets": rep.targets.packed(),
         "target_positions": rep.targets.positions,
@@ -208,6 +222,9 @@ def _represent_file(item: Item, seed: int, mano_dir: str | None, stages: str) ->
         "start_hand": rep.start_hand,
         "hand_shape": motion.hand.shape,
         "stage_frames": rep.stage_frames,
+        # The whole motion, for the baselines (cams.baselines), which learn hands, not embeddings.
+        "frame_hands": hands_in_frame(first, motion.hand_pose, motion.wrist),
+        "frame_parts": poses_in_frame(first, motion.part_poses),
     }
     return {
         "file": name,
@@ -338,6 +355,12 @@ def preprocess(
     arrays: dict[str, np.ndarray] = {
         name: np.stack([record["arrays"][name] for record in used]) for name in _PER_SEQUENCE
     }
+    counts = [len(record["arrays"]["frame_hands"]) for record in used]
+    for name in _PER_FRAME:
+        arrays[name] = np.stack(
+            [_pad_frames(record["arrays"][name], max(counts)) for record in used]
+        )
+    arrays["frame_count"] = np.array(counts)
     arrays["even_times"] = np.linspace(0.0, 1.0, REPRESENTATION_TIME_SAMPLES)
     arrays["instance"] = np.array([shapes[record["shape_key"]] for record in used])
     arrays["points"] = points.astype(np.float32)

@@ -33,7 +33,9 @@ from cams.rotations import axis_angle_to_matrix, matrix_to_rotation_6d
 __all__ = [
     "Seed",
     "SequenceRepresentation",
+    "hands_in_frame",
     "planner_condition",
+    "poses_in_frame",
     "represent_motion",
     "surface_condition",
 ]
@@ -104,21 +106,34 @@ def surface_condition(
     return np.stack(out)
 
 
+def hands_in_frame(frame: np.ndarray, hand_pose: np.ndarray, wrist: np.ndarray) -> np.ndarray:
+    """(..., 54) hands (``hand_pose`` (..., 48) MANO axis-angle, ``wrist`` (..., 3)) in the
+    frame whose world pose is ``frame`` (4, 4): 6D global rotation, wrist, finger pose."""
+    inverse = np.linalg.inv(frame)
+    rotation = inverse[:3, :3] @ axis_angle_to_matrix(hand_pose[..., :3])
+    moved = wrist @ inverse[:3, :3].T + inverse[:3, 3]
+    return np.concatenate([matrix_to_rotation_6d(rotation), moved, hand_pose[..., 3:]], axis=-1)
+
+
+def poses_in_frame(frame: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(..., 9) poses (..., 4, 4) in the frame whose world pose is ``frame``: 6D rotation and
+    translation."""
+    relative = np.linalg.inv(frame) @ poses
+    return np.concatenate(
+        [matrix_to_rotation_6d(relative[..., :3, :3]), relative[..., :3, 3]], axis=-1
+    )
+
+
 def planner_condition(
     first_pose: np.ndarray, transition_poses: np.ndarray, hand_pose: np.ndarray, wrist: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The goal sequence (T, P, 9) and the start hand (54,) as the planner reads them: the
     parts' poses at the transitions (T, P, 4, 4) and the start hand (48 axis-angle values and
     the wrist) in the frame of ``first_pose``, the first part's pose in the first frame."""
-    first = np.linalg.inv(first_pose)
-    relative = first @ transition_poses
-    goals = np.concatenate(
-        [matrix_to_rotation_6d(relative[..., :3, :3]), relative[..., :3, 3]], axis=-1
+    return (
+        poses_in_frame(first_pose, transition_poses),
+        hands_in_frame(first_pose, hand_pose, wrist),
     )
-    hand_rotation = first[:3, :3] @ axis_angle_to_matrix(hand_pose[:3])
-    start_wrist = first[:3, :3] @ wrist + first[:3, 3]
-    start_hand = np.concatenate([matrix_to_rotation_6d(hand_rotation), start_wrist, hand_pose[3:]])
-    return goals, start_hand
 
 
 def represent_motion(

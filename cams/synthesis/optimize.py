@@ -37,7 +37,14 @@ from cams.synthesis.plan import Plan
 if TYPE_CHECKING:
     from cams.fitting import HandRig
 
-__all__ = ["SynthesisSettings", "Track", "contact_targets", "finger_targets", "synthesize_hand"]
+__all__ = [
+    "SynthesisSettings",
+    "Track",
+    "contact_targets",
+    "finger_targets",
+    "refine_penetration",
+    "synthesize_hand",
+]
 
 #: Stage 1 gates a finger's targets with f_n at this probability (the released 0.5).
 NEAR_GATE = 0.5
@@ -279,7 +286,6 @@ def synthesize_hand(
     import torch
 
     from cams.fitting import FitTargets, FitWeights, fit, variables_to_pose
-    from cams.fitting.table import table_mesh
 
     frames = len(part_poses)
     tips, directions, weights = finger_targets(plan, part_poses)
@@ -312,22 +318,55 @@ def synthesize_hand(
     )
     done[0] += settings.stage1_steps
     points, valid, normals, contact = contact_targets(plan, part_poses)
+    patches = {
+        "patch_points": points[None],
+        "patch_valid": valid[None],
+        "patch_normals": normals[None],
+        "patch_weights": contact[None],
+    }
+    current, losses = _stage2(
+        rig, obj, part_poses, first, patches, settings, contact.any(), report, done
+    )
+    pose, wrist = variables_to_pose(rig, current.variables)
+    return (
+        pose[0].double().numpy(),
+        wrist[0].detach().double().numpy(),
+        {"stage1": first.losses, "stage2": losses},
+    )
+
+
+def _stage2(
+    rig: HandRig,
+    obj: ArticulatedObject,
+    part_poses: np.ndarray,
+    start: Any,
+    patches: dict[str, np.ndarray],
+    settings: SynthesisSettings,
+    contact: bool,
+    report: Any,
+    done: list[int],
+) -> tuple[Any, dict[str, float]]:
+    """Stage 2's rounds from the fit result ``start``: the patches' attraction (where
+    ``contact``), the push-out of the parts and the table, the wrist kept near ``start``'s."""
+    from cams.fitting import FitTargets, FitWeights, fit
+    from cams.fitting.table import table_mesh
+
+    frames = len(part_poses)
+    fixed = np.zeros((1, frames), dtype=bool)
+    fixed[0, 0] = True
     table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
     targets = FitTargets(
-        patch_points=points[None],
-        patch_valid=valid[None],
-        patch_normals=normals[None],
-        patch_weights=contact[None],
+        **patches,
         meshes=[*obj.engine_meshes(), table_mesh()],
         part_poses=np.concatenate([part_poses, table], axis=1)[None],
-        wrist_reference=first.wrist.detach().double().numpy(),
+        wrist_reference=start.wrist.detach().double().numpy(),
         fixed_frames=fixed,
     )
-    current, losses = first, {}
+    current, losses = start, {}
     for smoothness in settings.stage2_rounds:
-        weights_2 = replace(
+        weights = replace(
             FitWeights.stage2(smoothness),
-            segment=settings.contact if contact.any() else 0.0,
+            segment=settings.contact if contact else 0.0,
             penetration=settings.penetration,
             self_penetration=settings.self_penetration,
         )
@@ -335,16 +374,39 @@ def synthesize_hand(
             rig,
             current.variables,
             targets,
-            weights_2,
+            weights,
             steps=settings.stage2_steps,
             lr=settings.stage2_lr,
             progress=report,
         )
         done[0] += settings.stage2_steps
         losses = current.losses
+    return current, losses
+
+
+def refine_penetration(
+    rig: HandRig,
+    obj: ArticulatedObject,
+    part_poses: np.ndarray,
+    track: Track,
+    settings: SynthesisSettings,
+    progress: Any = None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+    """The baselines' "w/ opt": stage 2 with the penetration term only (no contact targets,
+    as in the paper) from the hand ``track`` (frame 0 kept). Returns (F, 48) poses, (F, 3)
+    wrists and the final loss terms."""
+    from cams.fitting import FitResult, variables_to_pose
+
+    variables = _variables(rig, track)
+    pose, wrist = variables_to_pose(rig, variables)
+    start = FitResult(pose, wrist, variables, {}, 0.0)
+    total = settings.stage2_steps * len(settings.stage2_rounds)
+
+    def report(step: int, steps: int) -> None:
+        if progress is not None:
+            progress(done[0] + step, total)
+
+    done = [0]
+    current, losses = _stage2(rig, obj, part_poses, start, {}, settings, False, report, done)
     pose, wrist = variables_to_pose(rig, current.variables)
-    return (
-        pose[0].double().numpy(),
-        wrist[0].detach().double().numpy(),
-        {"stage1": first.losses, "stage2": losses},
-    )
+    return pose[0].detach().double().numpy(), wrist[0].detach().double().numpy(), losses

@@ -5,7 +5,8 @@ share a disk).
 A batch file is JSON: a list of requests, each an object with ``"object"`` (a URDF, a mesh or
 ``CATEGORY[:SEED]``) and optionally ``"goals"``, ``"start_hand"`` (file paths, relative to
 the batch file's folder), ``"samples"``, ``"seed"``, ``"method"``, ``"category"``,
-``"checkpoint"`` and ``"package_dir"``. Unknown keys are refused.
+``"checkpoint"`` (the planner), ``"baseline"`` (a baseline's checkpoint) and ``"package_dir"``.
+Unknown keys are refused.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ class Request:
     method: str = "cams"
     category: str | None = None
     checkpoint: str | None = None
+    baseline: str | None = None
     package_dir: str | None = None
 
     @property
@@ -83,10 +85,10 @@ def read_batch(path: str | os.PathLike[str]) -> list[Request]:
             if isinstance(value, bool) or not isinstance(value, int) or value < (key == "samples"):
                 raise InvalidInputError(f"{where}: request {k}'s {key} must be a whole number")
         for key in ("object", "goals", "start_hand", "method", "category", "checkpoint",
-                    "package_dir"):  # fmt: skip
+                    "baseline", "package_dir"):  # fmt: skip
             if key in entry and not isinstance(entry[key], str):
                 raise InvalidInputError(f"{where}: request {k}'s {key} must be text")
-        for key in ("goals", "start_hand", "checkpoint", "package_dir"):
+        for key in ("goals", "start_hand", "checkpoint", "baseline", "package_dir"):
             if key in entry:
                 entry = {**entry, key: os.fspath(folder / entry[key])}
         spec = entry["object"]
@@ -131,6 +133,7 @@ def run_request(
         seed=request.seed,
         method=request.method,
         planner=request.checkpoint,
+        baseline=request.baseline,
         hand=hand,
         mano_dir=mano_dir,
         settings=SynthesisSettings().scaled(effort),

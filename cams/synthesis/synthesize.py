@@ -28,8 +28,9 @@ from cams.synthesis.start import StartHand, default_start_hand, finger_angles
 
 __all__ = ["METHODS", "Synthesis", "synthesize"]
 
-#: The methods ``synthesize`` runs: CAMS, and CAMS- (stage 2 without the contact term).
-METHODS = ("cams", "cams-")
+#: The methods ``synthesize`` runs: CAMS, CAMS- (stage 1 alone), and the paper's baselines
+#: (:mod:`cams.baselines`), each also followed by the penetration-only optimisation ("-opt").
+METHODS = ("cams", "cams-", "grasptta", "grasptta-opt", "manipnet", "manipnet-opt")
 
 #: ``progress(sample, done_steps, total_steps)``.
 SynthesisProgress = Callable[[int, int, int], None]
@@ -41,12 +42,13 @@ class Synthesis:
 
     Attributes:
         motion: the motion (hand, object, trajectory), in the scorer's format.
-        plan: the planner's sample it was fitted to.
+        plan: the planner's sample it was fitted to (None for the GraspTTA-style baseline,
+            which has no planner).
         losses: each stage's final loss terms.
     """
 
     motion: Motion
-    plan: Plan
+    plan: Plan | None
     losses: dict[str, dict[str, float]]
 
 
@@ -79,6 +81,7 @@ def synthesize(
     seed: int = 0,
     method: str = "cams",
     planner: str | os.PathLike[str] | None = None,
+    baseline: str | os.PathLike[str] | None = None,
     hand: str = "builtin",
     mano_dir: str | os.PathLike[str] | None = None,
     settings: SynthesisSettings | None = None,
@@ -93,10 +96,13 @@ def synthesize(
         start: the start hand H0; :func:`~cams.synthesis.default_start_hand` if None.
         samples: how many prior samples (each gives one motion).
         seed: seeds the planner's draws.
-        method: "cams", or "cams-" (the paper's ablation without the contact-aware
+        method: "cams"; "cams-" (the paper's ablation without the contact-aware
             optimisation: stage 1 alone. The released code's stage 2, FitContact, does contact
-            and de-penetration in one attraction term, so the ablation drops both).
+            and de-penetration in one attraction term, so the ablation drops both);
+            "grasptta", "manipnet" (:mod:`cams.baselines`; ManipNet-style rides on CAMS's
+            wrists) and their "-opt" variants (then stage 2 with the penetration term only).
         planner: a checkpoint (``.pt`` or ``.json``); the package's one for the category if None.
+        baseline: the baseline's checkpoint (card or weights); the package's if None.
         hand: "builtin" or "mano" (which needs MANO's model file, ``mano_dir``).
         mano_dir: where MANO's model file is (else ``CAMS_MANO_DIR``).
         settings: the fits' steps and weights.
@@ -122,9 +128,8 @@ def synthesize(
     settings = settings or SynthesisSettings()
     if method == "cams-":
         settings = replace(settings, stage2_rounds=())
-    model, _ = load_planner(planner, category=obj.category, hand=f"{hand} right")
-    # The planner's canonical spaces are those of the procedural instances' part frames (a
-    # URDF's may stand another way): turn the frames to theirs; the object moves the same.
+    # The canonical spaces are those of the procedural instances' part frames (a URDF's may
+    # stand another way): turn the frames to theirs; the object moves the same.
     from cams.objects.generators import generate
 
     obj = obj.aligned_to_rest(generate(obj.category, 0))
@@ -133,28 +138,49 @@ def synthesize(
     if start is None:
         start = default_start_hand(obj, poses[0])
     rig = shared_rig(hand, mano_dir)
+    hand_name = f"{hand} right"
     with _torch_threads(threads):
-        plans = sample_plans(
-            model,
-            obj,
-            poses,
-            trajectory.stage_boundaries,
-            start.pose,
-            start.wrist,
-            samples,
-            seed,
-        )
-        out = []
-        for b, plan in enumerate(plans):
-            report: Any = None
-            if progress is not None:
+        if method.startswith("grasptta"):
+            from cams.baselines.run import grasptta_hands
 
-                def report(done: int, total: int, b: int = b) -> None:
-                    progress(b, done, total)
-
-            pose, wrist, losses = synthesize_hand(
-                rig, obj, poses, plan, _start_track(start), settings, report
+            hands = grasptta_hands(
+                rig, obj, poses, trajectory.stage_boundaries, _start_track(start), samples,
+                seed, method.endswith("-opt"), settings, baseline, hand_name, progress,
+            )  # fmt: skip
+            plans: list[Plan | None] = [None] * samples
+        else:
+            model, _ = load_planner(planner, category=obj.category, hand=hand_name)
+            sampled = sample_plans(
+                model,
+                obj,
+                poses,
+                trajectory.stage_boundaries,
+                start.pose,
+                start.wrist,
+                samples,
+                seed,
             )
+            hands = []
+            for b, plan in enumerate(sampled):
+                report: Any = None
+                if progress is not None:
+
+                    def report(done: int, total: int, b: int = b) -> None:
+                        progress(b, done, total)
+
+                hands.append(
+                    synthesize_hand(rig, obj, poses, plan, _start_track(start), settings, report)
+                )
+            plans = list(sampled)
+            if method.startswith("manipnet"):
+                from cams.baselines.run import manipnet_hands
+
+                hands = manipnet_hands(
+                    rig, obj, poses, [(p, w) for p, w, _ in hands], _start_track(start), seed,
+                    method.endswith("-opt"), settings, baseline, hand_name, progress,
+                )  # fmt: skip
+        out = []
+        for b, ((pose, wrist, losses), plan) in enumerate(zip(hands, plans, strict=True)):
             motion = Motion(
                 hand=HandSpec(hand, "right", np.zeros(rig.model.num_betas)),
                 hand_pose=pose,
