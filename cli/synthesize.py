@@ -50,7 +50,10 @@ def synthesize(
     method: Annotated[
         str,
         typer.Option(
-            "--method", help="cams, or cams- (stage 1 alone: no contact-aware optimisation)."
+            "--method",
+            help="cams; cams- (stage 1 alone: no contact-aware optimisation); the baselines "
+            "grasptta, manipnet, and grasptta-opt, manipnet-opt (then penetration-only "
+            "optimisation).",
         ),
     ] = "cams",
     ablation: Annotated[
@@ -60,6 +63,12 @@ def synthesize(
     checkpoint: Annotated[
         Path | None,
         typer.Option("--checkpoint", help="Planner checkpoint (default: the package's)."),
+    ] = None,
+    baseline: Annotated[
+        Path | None,
+        typer.Option(
+            "--baseline", help="The baseline's checkpoint for its methods (default: the package's)."
+        ),
     ] = None,
     hand: Annotated[str, typer.Option("--hand", help="Hand model: builtin or mano.")] = "builtin",
     mano_dir: ManoDirOpt = None,
@@ -117,6 +126,7 @@ def synthesize(
                 method=method,
                 category=category,
                 checkpoint=None if checkpoint is None else str(checkpoint),
+                baseline=None if baseline is None else str(baseline),
                 package_dir=None if package_dir is None else str(package_dir),
             )
         ]

@@ -239,7 +239,7 @@ def test_settings_are_checked():
         SynthesisSettings().scaled(0)
     obj, goals, _ = _laptop()
     with pytest.raises(InvalidInputError, match="method"):
-        synthesize(obj, goals, method="grasptta")
+        synthesize(obj, goals, method="graspnet")
     with pytest.raises(InvalidInputError, match="samples"):
         synthesize(obj, goals, samples=0)
 

@@ -1,11 +1,11 @@
 """The baselines' hands for one manipulation, as :func:`cams.synthesis.synthesize` asks for them.
 
-- :func:`grasptta_hands`: GraspTTA-style grasps at the snapshots, adapted at test time, the
+- :func:`grasptta_tracks`: GraspTTA-style grasps at the snapshots, adapted at test time, the
   motion interpolated between them;
-- :func:`manipnet_hands`: the fingers rolled out by the ManipNet-style network along the wrist
-  trajectories that CAMS synthesized;
-- "w/ opt" (``refine``): either one followed by the synthesizer's stage 2 with the penetration
-  term alone (:func:`cams.synthesis.optimize.refine_penetration`).
+- :func:`manipnet_tracks`: the fingers rolled out by the ManipNet-style network along the
+  wrist trajectories that CAMS synthesized;
+- :func:`finish_hands`: a track as a motion's poses, or for "w/ opt" after the synthesizer's
+  stage 2 with the penetration term alone (:func:`cams.synthesis.optimize.refine_penetration`).
 """
 
 from __future__ import annotations
@@ -23,15 +23,7 @@ if TYPE_CHECKING:
     from cams.objects.model import ArticulatedObject
     from cams.synthesis.optimize import SynthesisSettings, Track
 
-__all__ = ["BASELINE_METHODS", "grasptta_hands", "manipnet_hands", "object_cloud"]
-
-#: method -> (baseline network, followed by the penetration-only optimisation).
-BASELINE_METHODS = {
-    "grasptta": ("grasptta", False),
-    "grasptta-opt": ("grasptta", True),
-    "manipnet": ("manipnet", False),
-    "manipnet-opt": ("manipnet", True),
-}
+__all__ = ["finish_hands", "grasptta_tracks", "manipnet_tracks", "object_cloud"]
 
 #: One motion's hand: (F, 48) MANO poses, (F, 3) wrists, the loss terms of its fits.
 Hands = tuple[np.ndarray, np.ndarray, dict[str, dict[str, float]]]
@@ -59,16 +51,18 @@ def _mano(rig: HandRig, rotation: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.concatenate([matrix_to_axis_angle(rotation), fingers.double().numpy()], axis=1)
 
 
-def _finish(
+def finish_hands(
     rig: HandRig,
     obj: ArticulatedObject,
     poses: np.ndarray,
     track: Track,
+    losses: dict[str, dict[str, float]],
     refine: bool,
     settings: SynthesisSettings,
-    losses: dict[str, dict[str, float]],
-    progress: Any,
+    progress: Any = None,
 ) -> Hands:
+    """A baseline's hand ``track`` as a motion's poses and wrists; with ``refine`` ("w/ opt")
+    after the synthesizer's stage 2 with the penetration term only."""
     from cams.synthesis.optimize import refine_penetration
 
     if refine:
@@ -77,7 +71,7 @@ def _finish(
     return _mano(rig, track.rotation, track.angles), track.wrist, losses
 
 
-def grasptta_hands(
+def grasptta_tracks(
     rig: HandRig,
     obj: ArticulatedObject,
     poses: np.ndarray,
@@ -85,14 +79,12 @@ def grasptta_hands(
     start: Track,
     samples: int,
     seed: int,
-    refine: bool,
-    settings: SynthesisSettings,
     checkpoint: str | os.PathLike[str] | None = None,
     hand: str | None = None,
-    progress: Any = None,
-) -> list[Hands]:
-    """The GraspTTA-style motions (``samples`` of them, z drawn with ``seed``) for the parts'
-    motion ``poses`` (F, P, 4, 4) with stage ``bounds``, from the start hand ``start``."""
+) -> list[tuple[Track, dict[str, dict[str, float]]]]:
+    """The GraspTTA-style hands (``samples`` of them, z drawn with ``seed``) for the parts'
+    motion ``poses`` (F, P, 4, 4) with stage ``bounds``, from the start hand ``start``, with
+    what the test-time adaptation did."""
     from cams.baselines.grasptta import adapt_grasps, load_grasptta, sample_grasps, snapshot_motion
     from cams.synthesis.optimize import Track
 
@@ -112,33 +104,27 @@ def grasptta_hands(
             bounds,
             refs,
         )
-        losses = {
-            "tta": {
-                "contact_before_m": adapted.contact_before,
-                "contact_after_m": adapted.contact_after,
-                "penetration_before_m": adapted.penetration_before,
-                "penetration_after_m": adapted.penetration_after,
-            }
+        tta = {
+            "contact_before_m": adapted.contact_before,
+            "contact_after_m": adapted.contact_after,
+            "penetration_before_m": adapted.penetration_before,
+            "penetration_after_m": adapted.penetration_after,
         }
-        report = None if progress is None else (lambda d, t, b=b: progress(b, d, t))
-        out.append(_finish(rig, obj, poses, Track(*motion), refine, settings, losses, report))
+        out.append((Track(*motion), {"tta": tta}))
     return out
 
 
-def manipnet_hands(
+def manipnet_tracks(
     rig: HandRig,
     obj: ArticulatedObject,
     poses: np.ndarray,
     wrists: list[tuple[np.ndarray, np.ndarray]],
     start: Track,
     seed: int,
-    refine: bool,
-    settings: SynthesisSettings,
     checkpoint: str | os.PathLike[str] | None = None,
     hand: str | None = None,
-    progress: Any = None,
-) -> list[Hands]:
-    """The ManipNet-style motions: the fingers rolled out from H0's along each of ``wrists``
+) -> list[tuple[Track, dict[str, dict[str, float]]]]:
+    """The ManipNet-style hands: the fingers rolled out from H0's along each of ``wrists``
     ((F, 48) poses whose global rotation is used, (F, 3) wrists: CAMS's motions)."""
     from cams.baselines.manipnet import load_manipnet, roll_out
     from cams.rotations import axis_angle_to_matrix
@@ -147,10 +133,8 @@ def manipnet_hands(
     model, _ = load_manipnet(obj.category, checkpoint, hand)
     cloud = object_cloud(obj, seed)
     out = []
-    for b, (pose, wrist) in enumerate(wrists):
+    for pose, wrist in wrists:
         rotation = axis_angle_to_matrix(pose[:, :3])
         angles = roll_out(model, rig, cloud, poses, rotation, wrist, start.angles[0])
-        report = None if progress is None else (lambda d, t, b=b: progress(b, d, t))
-        track = Track(rotation, wrist.copy(), angles)
-        out.append(_finish(rig, obj, poses, track, refine, settings, {}, report))
+        out.append((Track(rotation, wrist.copy(), angles), {}))
     return out

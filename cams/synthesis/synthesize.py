@@ -26,7 +26,7 @@ from cams.synthesis.optimize import SynthesisSettings, Track, synthesize_hand
 from cams.synthesis.plan import Plan, sample_plans
 from cams.synthesis.start import StartHand, default_start_hand, finger_angles
 
-__all__ = ["METHODS", "Synthesis", "synthesize"]
+__all__ = ["METHODS", "Synthesis", "synthesize", "synthesize_methods"]
 
 #: The methods ``synthesize`` runs: CAMS, CAMS- (stage 1 alone), and the paper's baselines
 #: (:mod:`cams.baselines`), each also followed by the penetration-only optimisation ("-opt").
@@ -95,12 +95,13 @@ def synthesize(
         goals: its goal sequence (:func:`cams.objects.load_goals`).
         start: the start hand H0; :func:`~cams.synthesis.default_start_hand` if None.
         samples: how many prior samples (each gives one motion).
-        seed: seeds the planner's draws.
+        seed: seeds the planner's (or the GraspTTA-style network's) draws.
         method: "cams"; "cams-" (the paper's ablation without the contact-aware
             optimisation: stage 1 alone. The released code's stage 2, FitContact, does contact
             and de-penetration in one attraction term, so the ablation drops both);
-            "grasptta", "manipnet" (:mod:`cams.baselines`; ManipNet-style rides on CAMS's
-            wrists) and their "-opt" variants (then stage 2 with the penetration term only).
+            "grasptta", "manipnet" (:mod:`cams.baselines`; the ManipNet-style fingers ride on
+            CAMS's wrists) and their "-opt" variants (then stage 2 with the penetration term
+            only).
         planner: a checkpoint (``.pt`` or ``.json``); the package's one for the category if None.
         baseline: the baseline's checkpoint (card or weights); the package's if None.
         hand: "builtin" or "mano" (which needs MANO's model file, ``mano_dir``).
@@ -112,88 +113,137 @@ def synthesize(
     Raises:
         InvalidInputError: an unknown method or hand, no samples, or a planner that does not
             fit the goals.
-        ModelFileError: no planner for the category, or one of another category, version or
-            hand model.
+        ModelFileError: no planner (or baseline) for the category, or one of another
+            category, version or hand model.
     """
+    baselines = {} if baseline is None else {method.removesuffix("-opt"): baseline}
+    return synthesize_methods(
+        obj, goals, start, methods=(method,), samples=samples, seed=seed, planner=planner,
+        baselines=baselines, hand=hand, mano_dir=mano_dir, settings=settings, threads=threads,
+        progress=progress,
+    )[method]  # fmt: skip
+
+
+def synthesize_methods(
+    obj: ArticulatedObject,
+    goals: GoalSequence,
+    start: StartHand | None = None,
+    *,
+    methods: tuple[str, ...],
+    samples: int = 1,
+    seed: int = 0,
+    planner: str | os.PathLike[str] | None = None,
+    baselines: dict[str, str | os.PathLike[str]] | None = None,
+    hand: str = "builtin",
+    mano_dir: str | os.PathLike[str] | None = None,
+    settings: SynthesisSettings | None = None,
+    threads: int | None = None,
+    progress: SynthesisProgress | None = None,
+) -> dict[str, list[Synthesis]]:
+    """:func:`synthesize` for several methods at once, sharing what they share: the planner's
+    samples (CAMS and CAMS-), CAMS's motions (the ManipNet-style wrists) and each baseline's
+    output (its "-opt" variant refines it). Each method's motions equal those
+    :func:`synthesize` gives it alone. ``baselines``: "grasptta" / "manipnet" -> checkpoint."""
+    from cams.baselines.run import finish_hands, grasptta_tracks, manipnet_tracks
     from cams.fitting import shared_rig
+    from cams.objects.generators import generate
     from cams.objects.trajectory import object_trajectory
     from cams.planner.checkpoint import load_planner
 
-    if method not in METHODS:
-        raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise InvalidInputError(
+            f"unknown method {(unknown or [''])[0]!r}; choose one of {', '.join(METHODS)}"
+        )
     if hand not in ("builtin", "mano"):
         raise InvalidInputError(f"unknown hand model {hand!r}; choose builtin or mano")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise InvalidInputError(f"samples must be a whole number >= 1, got {samples!r}")
     settings = settings or SynthesisSettings()
-    if method == "cams-":
-        settings = replace(settings, stage2_rounds=())
-    # The canonical spaces are those of the procedural instances' part frames (a URDF's may
-    # stand another way): turn the frames to theirs; the object moves the same.
-    from cams.objects.generators import generate
-
+    baselines = baselines or {}
+    hand_name = f"{hand} right"
+    wanted = set(methods)
+    needs_cams = bool(wanted & {"cams", "manipnet", "manipnet-opt"})
+    if needs_cams or "cams-" in wanted:
+        model, _ = load_planner(planner, category=obj.category, hand=hand_name)
+    # The planner's canonical spaces are those of the procedural instances' part frames (a
+    # URDF's may stand another way): turn the frames to theirs; the object moves the same.
     obj = obj.aligned_to_rest(generate(obj.category, 0))
     trajectory = object_trajectory(obj, goals)
-    poses = trajectory.part_poses
+    poses, bounds = trajectory.part_poses, trajectory.stage_boundaries
     if start is None:
         start = default_start_hand(obj, poses[0])
     rig = shared_rig(hand, mano_dir)
-    hand_name = f"{hand} right"
+    h0 = _start_track(start)
+    hands: dict[str, list[Any]] = {}
+    plans: list[Plan | None] = [None] * samples
     with _torch_threads(threads):
-        if method.startswith("grasptta"):
-            from cams.baselines.run import grasptta_hands
-
-            hands = grasptta_hands(
-                rig, obj, poses, trajectory.stage_boundaries, _start_track(start), samples,
-                seed, method.endswith("-opt"), settings, baseline, hand_name, progress,
-            )  # fmt: skip
-            plans: list[Plan | None] = [None] * samples
-        else:
-            model, _ = load_planner(planner, category=obj.category, hand=hand_name)
-            sampled = sample_plans(
-                model,
-                obj,
-                poses,
-                trajectory.stage_boundaries,
-                start.pose,
-                start.wrist,
-                samples,
-                seed,
+        if needs_cams or "cams-" in wanted:
+            plans = list(
+                sample_plans(model, obj, poses, bounds, start.pose, start.wrist, samples, seed)
             )
-            hands = []
-            for b, plan in enumerate(sampled):
-                report: Any = None
-                if progress is not None:
-
-                    def report(done: int, total: int, b: int = b) -> None:
-                        progress(b, done, total)
-
-                hands.append(
-                    synthesize_hand(rig, obj, poses, plan, _start_track(start), settings, report)
+        runs = [("cams", settings.stage2_rounds)] if needs_cams else []
+        runs += [("cams-", ())] if "cams-" in wanted else []
+        for name, rounds in runs:
+            fits = replace(settings, stage2_rounds=rounds)
+            hands[name] = [
+                synthesize_hand(rig, obj, poses, plan, h0, fits, _sample_progress(progress, b))
+                for b, plan in enumerate(plans)
+            ]
+        for name, make in (("grasptta", grasptta_tracks), ("manipnet", manipnet_tracks)):
+            if not wanted & {name, f"{name}-opt"}:
+                continue
+            if name == "grasptta":
+                tracks = make(
+                    rig, obj, poses, bounds, h0, samples, seed, baselines.get(name), hand_name
                 )
-            plans = list(sampled)
-            if method.startswith("manipnet"):
-                from cams.baselines.run import manipnet_hands
-
-                hands = manipnet_hands(
-                    rig, obj, poses, [(p, w) for p, w, _ in hands], _start_track(start), seed,
-                    method.endswith("-opt"), settings, baseline, hand_name, progress,
-                )  # fmt: skip
-        out = []
-        for b, ((pose, wrist, losses), plan) in enumerate(zip(hands, plans, strict=True)):
-            motion = Motion(
-                hand=HandSpec(hand, "right", np.zeros(rig.model.num_betas)),
-                hand_pose=pose,
-                wrist=wrist,
-                object=obj,
-                part_poses=poses,
-                joint_values=trajectory.joint_values,
-                joint_names=trajectory.joint_names,
-                stage_boundaries=trajectory.stage_boundaries,
-                stage_names=trajectory.stage_names,
-                method=method,
-                seed=seed + b,
-                cams_version=__version__,
-            )
-            out.append(Synthesis(motion, plan, losses))
+            else:
+                wrists = [(pose, wrist) for pose, wrist, _ in hands["cams"]]
+                tracks = make(rig, obj, poses, wrists, h0, seed, baselines.get(name), hand_name)
+            for variant, refine in ((name, False), (f"{name}-opt", True)):
+                if variant in wanted:
+                    hands[variant] = [
+                        finish_hands(
+                            rig,
+                            obj,
+                            poses,
+                            track,
+                            losses,
+                            refine,
+                            settings,
+                            _sample_progress(progress, b),
+                        )
+                        for b, (track, losses) in enumerate(tracks)
+                    ]
+        out: dict[str, list[Synthesis]] = {}
+        for method in methods:
+            out[method] = []
+            for b, (pose, wrist, losses) in enumerate(hands[method]):
+                motion = Motion(
+                    hand=HandSpec(hand, "right", np.zeros(rig.model.num_betas)),
+                    hand_pose=pose,
+                    wrist=wrist,
+                    object=obj,
+                    part_poses=poses,
+                    joint_values=trajectory.joint_values,
+                    joint_names=trajectory.joint_names,
+                    stage_boundaries=bounds,
+                    stage_names=trajectory.stage_names,
+                    method=method,
+                    seed=seed + b,
+                    cams_version=__version__,
+                )
+                plan = None if method.startswith("grasptta") else plans[b]
+                out[method].append(Synthesis(motion, plan, losses))
     return out
+
+
+def _sample_progress(progress: SynthesisProgress | None, sample: int) -> Any:
+    """``progress`` for one sample, as the fits call it (``report(done, total)``)."""
+    if progress is None:
+        return None
+
+    def report(done: int, total: int) -> None:
+        progress(sample, done, total)
+
+    return report
