@@ -16,7 +16,18 @@ import typer
 from typer.core import TyperGroup
 
 from cams.errors import CamsError, GoalError
-from cli import dataset, geometry, hand, objects, preprocess, score, sim, synthesize, train
+from cli import (
+    benchmark,
+    dataset,
+    geometry,
+    hand,
+    objects,
+    preprocess,
+    score,
+    sim,
+    synthesize,
+    train,
+)
 from cli._console import print_error, print_note
 
 if TYPE_CHECKING:
@@ -111,6 +122,7 @@ def make_app() -> typer.Typer:
     app.command(name="synthesize", rich_help_panel="Pipeline")(synthesize.synthesize)
     app.command(name="score", rich_help_panel="Pipeline")(score.score)
     app.command(name="sim", rich_help_panel="Pipeline")(sim.sim)
+    app.command(name="benchmark", rich_help_panel="Pipeline")(benchmark.benchmark)
     return app
 
 
