@@ -112,12 +112,20 @@ def benchmark(
             "demonstrations of these test instances."
         )
     )
-    markdown = table_markdown(table, chosen, note)
+    seconds: dict[str, float] = {}
+    for record in records:
+        for name, value in record.get("seconds", {}).items():
+            seconds[name] = seconds.get(name, 0.0) + value
+    timing = "Seconds of each method's own work (one thread per worker), summed: " + ", ".join(
+        f"{name} {value:.0f}" for name, value in seconds.items()
+    )
+    markdown = table_markdown(table, chosen, "\n\n".join(n for n in (note, timing) if n))
     write_bytes_atomic(out / "table.md", markdown.encode())
     write_json_atomic(
         out / "table.json",
         {"table": table, "categories": chosen, "methods": list(asked), "samples": samples,
-         "seed": seed, "cases": [r["case"] for r in records], "failures": failures},
+         "seed": seed, "cases": [r["case"] for r in records], "seconds": seconds,
+         "failures": failures},
     )  # fmt: skip
     firsts = {}
     for record in sorted(records, key=lambda r: r["case"]):

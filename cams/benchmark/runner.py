@@ -139,9 +139,10 @@ def run_case(
 
     obj = resolve_object(f"{case.category}:{case.instance}", None, None)
     goals = parse_goals(example_goal_document(case.category), obj)
+    seconds: dict[str, float] = {}
     results = synthesize_methods(
         obj, goals, methods=methods, samples=samples, seed=seed, hand=hand, mano_dir=mano_dir,
-        threads=1,
+        threads=1, timings=seconds,
     )  # fmt: skip
     rows, files = [], {}
     for method, syntheses in results.items():
@@ -158,7 +159,8 @@ def run_case(
         found = score_file(path, mano_dir=mano_dir)
         rows.append(_row(case, "gt", Path(path).name, found.pen_percent, found.mov, found.art))
     record = {"case": case.name, "category": case.category, "instance": case.instance,
-              "samples": samples, "seed": seed, "methods": list(methods), "rows": rows}  # fmt: skip
+              "samples": samples, "seed": seed, "methods": list(methods), "rows": rows,
+              "seconds": seconds}  # fmt: skip
     return record, files
 
 

@@ -139,11 +139,16 @@ def synthesize_methods(
     settings: SynthesisSettings | None = None,
     threads: int | None = None,
     progress: SynthesisProgress | None = None,
+    timings: dict[str, float] | None = None,
 ) -> dict[str, list[Synthesis]]:
     """:func:`synthesize` for several methods at once, sharing what they share: the planner's
     samples (CAMS and CAMS-), CAMS's motions (the ManipNet-style wrists) and each baseline's
     output (its "-opt" variant refines it). Each method's motions equal those
-    :func:`synthesize` gives it alone. ``baselines``: "grasptta" / "manipnet" -> checkpoint."""
+    :func:`synthesize` gives it alone. ``baselines``: "grasptta" / "manipnet" -> checkpoint.
+    ``timings``, if given, receives the seconds of each piece of work: "plans", each method's
+    own (a "-opt" variant's: its refine alone; "manipnet": its roll-out on CAMS's wrists)."""
+    import time
+
     from cams.baselines.run import finish_hands, grasptta_tracks, manipnet_tracks
     from cams.fitting import shared_rig
     from cams.objects.generators import generate
@@ -177,11 +182,21 @@ def synthesize_methods(
     h0 = _start_track(start)
     hands: dict[str, list[Any]] = {}
     plans: list[Plan | None] = [None] * samples
+    clock = {} if timings is None else timings
+    started = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal started
+        now = time.perf_counter()
+        clock[name] = clock.get(name, 0.0) + now - started
+        started = now
+
     with _torch_threads(threads):
         if needs_cams or "cams-" in wanted:
             plans = list(
                 sample_plans(model, obj, poses, bounds, start.pose, start.wrist, samples, seed)
             )
+            lap("plans")
         runs = [("cams", settings.stage2_rounds)] if needs_cams else []
         runs += [("cams-", ())] if "cams-" in wanted else []
         for name, rounds in runs:
@@ -190,6 +205,7 @@ def synthesize_methods(
                 synthesize_hand(rig, obj, poses, plan, h0, fits, _sample_progress(progress, b))
                 for b, plan in enumerate(plans)
             ]
+            lap(name)
         for name, make in (("grasptta", grasptta_tracks), ("manipnet", manipnet_tracks)):
             if not wanted & {name, f"{name}-opt"}:
                 continue
@@ -200,6 +216,7 @@ def synthesize_methods(
             else:
                 wrists = [(pose, wrist) for pose, wrist, _ in hands["cams"]]
                 tracks = make(rig, obj, poses, wrists, h0, seed, baselines.get(name), hand_name)
+            lap(name)
             for variant, refine in ((name, False), (f"{name}-opt", True)):
                 if variant in wanted:
                     hands[variant] = [
@@ -215,6 +232,7 @@ def synthesize_methods(
                         )
                         for b, (track, losses) in enumerate(tracks)
                     ]
+                    lap(variant)
         out: dict[str, list[Synthesis]] = {}
         for method in methods:
             out[method] = []
