@@ -34,9 +34,8 @@ def main() -> None:
         for name, value in record.get("seconds", {}).items():
             seconds[name] = seconds.get(name, 0.0) + value
     samples = len(records) * args.samples
-    print(
-        f"{len(records)} instances x {args.samples} samples, {args.workers} workers: {wall:.0f} s wall"
-    )
+    shape = f"{len(records)} instances x {args.samples} samples, {args.workers} workers"
+    print(f"{shape}: {wall:.0f} s wall")
     for name, value in seconds.items():
         print(f"  {name:14s} {value:8.0f} s  ({value / max(samples, 1):.1f} s a sample)")
     for failure in failures:
