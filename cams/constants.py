@@ -212,3 +212,6 @@ REPRESENTATION_SURFACE_POINTS = 2000
 #: vertex is slower than this rests (metres per second); an eased stage slows below it only in
 #: its first and last few frames.
 STAGE_REST_SPEED = 0.01
+#: The default built-in dataset (`cams dataset make`): training and test instances per category
+#: and sequences per instance (the benchmark's test split is this dataset's).
+DATASET_TRAIN_INSTANCES, DATASET_TEST_INSTANCES, DATASET_SEQUENCES = 30, 10, 10

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from cams.constants import DATASET_SEQUENCES, DATASET_TEST_INSTANCES, DATASET_TRAIN_INSTANCES
 from cli._console import plain, print_error, print_note, stderr_console
 from cli._options import ManoDirOpt, SeedOpt, WorkersOpt
 
@@ -22,7 +23,11 @@ app = typer.Typer(help="The built-in demonstration dataset.", no_args_is_help=Tr
 #: Exit status when sequences failed: bad input, as click's usage errors.
 _EXIT_BAD_INPUT = 2
 #: Defaults of ``make``: per category 30 training and 10 test instances, 10 sequences each.
-DEFAULT_TRAIN, DEFAULT_TEST, DEFAULT_SEQUENCES = 30, 10, 10
+DEFAULT_TRAIN, DEFAULT_TEST, DEFAULT_SEQUENCES = (
+    DATASET_TRAIN_INSTANCES,
+    DATASET_TEST_INSTANCES,
+    DATASET_SEQUENCES,
+)
 
 
 def _categories(name: str) -> tuple[str, ...]:

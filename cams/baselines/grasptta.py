@@ -64,6 +64,8 @@ __all__ = [
 TRAIN_POINTS = 512
 #: Pads this close to the object (metres) in a generated grasp are its contacts for the TTA.
 TTA_CONTACT_DISTANCE = 0.02
+#: The TTA draws a contact pad this far (metres) above its nearest surface point.
+TTA_PAD_LIFT = 0.001
 #: Loss weights: joints (cm^2), hand vector, KL.
 _JOINTS, _VECTOR, _KL = 1.0, 1.0, 0.5
 
@@ -361,7 +363,9 @@ class Adapted:
     Attributes:
         rotation, wrist, angles: (S, 3, 3), (S, 3), (S, 15, 3), world.
         contact_before, contact_after: mean distance (m) of the contact pads to the surface.
-        penetration_before, penetration_after: deepest hand vertex inside the object (m).
+        penetration_before, penetration_after: the hand's intersection with the object: the
+            sum over hand vertices of their depth inside it (m; GraspTTA's intersection
+            volume, on the skin's vertices).
     """
 
     rotation: np.ndarray
@@ -398,9 +402,9 @@ def _contact_and_depth(
 ) -> tuple[float, float]:
     pads, vertices = _posed(rig, *hands)
     pad_distance = np.abs(surface_query(obj, poses, pads)[0])
-    depth = -surface_query(obj, poses, vertices)[0].min(axis=1)
+    depth = np.maximum(-surface_query(obj, poses, vertices)[0], 0.0)
     contact = float(pad_distance[touching].mean()) if touching.any() else 0.0
-    return contact, float(np.maximum(depth, 0.0).max())
+    return contact, float(depth.sum(axis=1).mean())
 
 
 def adapt_grasps(
@@ -425,7 +429,8 @@ def adapt_grasps(
     before = _contact_and_depth(rig, obj, poses, (rotation, wrist, angles), touching)
     variables = track_variables(rig, rotation[None], wrist[None], angles[None])
     targets = FitTargets(
-        pads=closest[None],
+        # The pad point is the mean of the pad's skin: on the surface, its rim would sink in.
+        pads=(closest + TTA_PAD_LIFT * normal)[None],
         pad_weights=touching[None].astype(float),
         pad_normals=normal[None],
         meshes=list(obj.engine_meshes()),
@@ -433,7 +438,7 @@ def adapt_grasps(
         wrist_reference=wrist[None],
     )
     weights = FitWeights(
-        pad=3000.0, pad_normal=0.5, penetration=3000.0, self_penetration=1e5, wrist_anchor=100.0
+        pad=3000.0, pad_normal=0.5, penetration=1e4, self_penetration=1e5, wrist_anchor=100.0
     )
     result = fit(rig, variables, targets, weights, steps=steps, lr=lr)
     pose, moved = variables_to_pose(rig, result.variables)

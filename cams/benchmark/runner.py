@@ -52,13 +52,20 @@ class Case:
 def builtin_cases(categories: Sequence[str], instances: int | None = None) -> list[Case]:
     """The default built-in dataset's test instances (``cams dataset make --seed 0``): the
     first ``instances`` of each category (all ten if None)."""
+    from cams.constants import (
+        DATASET_SEQUENCES,
+        DATASET_TEST_INSTANCES,
+        DATASET_TRAIN_INSTANCES,
+    )
     from cams.dataset.storage import DatasetParameters, plan_dataset
 
     cases = []
     for category in categories:
-        specs = plan_dataset(DatasetParameters(categories=(category,)))
-        seeds = list(dict.fromkeys(s.instance for s in specs if s.split == "test"))
-        cases += [Case(category, seed) for seed in seeds[:instances]]
+        params = DatasetParameters(
+            (category,), DATASET_TRAIN_INSTANCES, DATASET_TEST_INSTANCES, DATASET_SEQUENCES
+        )
+        seeds = dict.fromkeys(s.instance for s in plan_dataset(params) if s.split == "test")
+        cases += [Case(category, seed) for seed in list(seeds)[:instances]]
     return cases
 
 

@@ -50,6 +50,13 @@ __all__ = [
 NEAR_GATE = 0.5
 #: Stage 2 draws a finger to its patch from this f_c probability on (the released 0.8).
 CONTACT_GATE = 0.8
+#: The baselines' "w/ opt" keeps the wrist and the fingertips (m^-2) and the finger angles
+#: (rad^-2) near the baseline's own: 1 cm off costs what one vertex 1.8 mm deep does at the
+#: default penetration weight.
+REFINE_ANCHOR, REFINE_POSE_ANCHOR = 100.0, 1.0
+#: ... at a fifth of stage 2's learning rate: its steps (1 cm a step for the wrist) overshoot
+#: millimetre push-outs when no contact term holds the fingers.
+REFINE_LR_SCALE = 0.2
 
 
 @dataclass(frozen=True)
@@ -392,21 +399,58 @@ def refine_penetration(
     settings: SynthesisSettings,
     progress: Any = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
-    """The baselines' "w/ opt": stage 2 with the penetration term only (no contact targets,
-    as in the paper) from the hand ``track`` (frame 0 kept). Returns (F, 48) poses, (F, 3)
-    wrists and the final loss terms."""
-    from cams.fitting import FitResult, variables_to_pose
+    """The baselines' "w/ opt": the hand ``track`` de-penetrated with stage 2's penetration
+    term (the parts and the table), without contact targets, as in the paper, for stage 2's
+    step budget (frame 0 kept).
 
-    variables = _variables(rig, track)
-    pose, wrist = variables_to_pose(rig, variables)
-    start = FitResult(pose, wrist, variables, {}, 0.0)
-    total = settings.stage2_steps * len(settings.stage2_rounds)
+    Stage 2's joint-velocity term is left out with the contact term: alone, it drags the hand
+    back toward H0 (the approach's own speed is penalised) and off its contacts (the wrist 3-8
+    cm from the input, Mov 0.39-0.49 on laptop 392026), which is not a de-penetration. Instead
+    the hand is anchored to the input: its wrist, its fingertips (which hold the global
+    rotation: Adam turns an unanchored one under the faintest push) and its finger angles;
+    stage 2's joint-acceleration term stays (without it single frames jump 5 cm), and the
+    steps are a fifth of stage 2's (:data:`REFINE_LR_SCALE`).
 
-    def report(step: int, steps: int) -> None:
-        if progress is not None:
-            progress(done[0] + step, total)
+    Returns:
+        (F, 48) poses, (F, 3) wrists and the final loss terms.
+    """
+    import torch
 
-    done = [0]
-    current, losses = _stage2(rig, obj, part_poses, start, {}, settings, False, report, done)
-    pose, wrist = variables_to_pose(rig, current.variables)
-    return pose[0].detach().double().numpy(), wrist[0].detach().double().numpy(), losses
+    from cams.fitting import FitTargets, FitWeights, fit, variables_to_pose
+    from cams.fitting.table import table_mesh
+
+    frames = len(part_poses)
+    fixed = np.zeros((1, frames), dtype=bool)
+    fixed[0, 0] = True
+    table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
+    dtype = rig.model.v_template.dtype
+    with torch.no_grad():
+        tips = rig.pose(
+            rig.rest(),
+            torch.as_tensor(track.rotation, dtype=dtype),
+            torch.as_tensor(track.angles, dtype=dtype),
+            torch.as_tensor(track.wrist, dtype=dtype),
+            rig.tip_ids,
+        ).vertices
+    targets = FitTargets(
+        tips=tips.double().numpy()[None],
+        meshes=[*obj.engine_meshes(), table_mesh()],
+        part_poses=np.concatenate([part_poses, table], axis=1)[None],
+        wrist_reference=track.wrist[None],
+        prior_angles=track.angles[None],
+        fixed_frames=fixed,
+    )
+    weights = FitWeights(
+        penetration=settings.penetration,
+        wrist_anchor=REFINE_ANCHOR,
+        tip=REFINE_ANCHOR,
+        pose_prior=REFINE_POSE_ANCHOR,
+        joint_acceleration=FitWeights.stage2().joint_acceleration,
+    )
+    steps = settings.stage2_steps * len(settings.stage2_rounds)
+    result = fit(
+        rig, _variables(rig, track), targets, weights, steps=steps,
+        lr=settings.stage2_lr * REFINE_LR_SCALE, progress=progress,
+    )  # fmt: skip
+    pose, wrist = variables_to_pose(rig, result.variables)
+    return pose[0].detach().double().numpy(), wrist[0].detach().double().numpy(), result.losses
