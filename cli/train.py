@@ -74,14 +74,14 @@ def train(
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TimeElapsedColumn
 
-    from cams.baselines import BASELINE_TRAINERS, BaselineSettings
+    from cams.baselines import BASELINES, BaselineSettings, train_baseline
     from cams.errors import InvalidInputError
     from cams.objects import CATEGORIES
     from cams.planner import TrainSettings, load_training_data, planner_widths, train_planner
     from cams.planner.train import SCHEDULES
     from cams.representation.preprocess import read_training_file
 
-    if method != "cams" and method not in BASELINE_TRAINERS:
+    if method != "cams" and method not in BASELINES:
         print_error(f"unknown method {method!r}; give cams, grasptta or manipnet")
         raise typer.Exit(_EXIT_BAD_INPUT)
     if method != "cams" and (resume or device != "cpu"):
@@ -162,7 +162,7 @@ def train(
                 )
 
             if method != "cams":
-                card = BASELINE_TRAINERS[method](training, out, baseline, report)
+                card = train_baseline(method, training, out, baseline, report)
                 v = card["validation"]
                 stderr_console().print(
                     plain(

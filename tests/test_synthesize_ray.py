@@ -1,5 +1,6 @@
-"""`cams synthesize --batch FILE --ray auto`: the requests as Ray tasks on a local Ray give the
-files local workers give; a failing request is one sentence, the others still written."""
+"""`cams synthesize --batch FILE --ray auto` and `cams benchmark --ray auto`: the requests as Ray
+tasks on a local Ray give the files local workers give; a failing request is one sentence, the
+others still written."""
 
 import json
 
@@ -43,4 +44,20 @@ def test_a_batch_on_ray_writes_what_local_workers_write(local_ray, tmp_path):
         assert "missing.json" in result.output and "1 of 2 requests failed" in result.output
         outputs[where] = _files(tmp_path / where)
     assert list(outputs["ray"]) == ["laptop-485623-cams-s2.npz"]
+    assert outputs["ray"] == outputs["local"]
+
+
+def test_a_benchmark_on_ray_writes_what_local_workers_write(local_ray, tmp_path):
+    outputs = {}
+    for where, extra in (("local", ["--workers", "1"]), ("ray", ["--ray", "auto"])):
+        result = CliRunner().invoke(
+            app,
+            ["benchmark", "--categories", "pliers", "--instances", "1", "--samples", "1",
+             "--methods", "cams-,grasptta", "--out", str(tmp_path / where), *extra],
+        )  # fmt: skip
+        assert result.exit_code == 0, result.output
+        outputs[where] = _files(tmp_path / where / "motions")
+        table = json.loads((tmp_path / where / "table.json").read_text())["table"]
+        outputs[where]["table"] = json.dumps(table, sort_keys=True).encode()
+    assert len(outputs["ray"]) == 3  # two motions and the table
     assert outputs["ray"] == outputs["local"]

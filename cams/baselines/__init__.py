@@ -10,15 +10,48 @@
   with a JSON card).
 """
 
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
 from cams.baselines.train import BaselineSettings, load_baseline, pretrained_baselines
+from cams.errors import InvalidInputError
 
-__all__ = ["BASELINE_TRAINERS", "BaselineSettings", "load_baseline", "pretrained_baselines"]
+if TYPE_CHECKING:
+    from cams.planner.data import TrainingData
+
+__all__ = [
+    "BASELINES",
+    "BaselineSettings",
+    "load_baseline",
+    "pretrained_baselines",
+    "train_baseline",
+]
+
+#: The baselines' networks (each also gives a "-opt" method to the synthesizer).
+BASELINES = ("grasptta", "manipnet")
 
 
-def __getattr__(name: str) -> object:
-    if name == "BASELINE_TRAINERS":
+def train_baseline(
+    method: str,
+    data: TrainingData,
+    out: str | os.PathLike[str],
+    settings: BaselineSettings,
+    report: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Train the ``method`` baseline ("grasptta" or "manipnet") on ``data``; its card.
+
+    Raises:
+        InvalidInputError: another method.
+    """
+    if method == "grasptta":
         from cams.baselines.grasptta import train_grasptta
+
+        return train_grasptta(data, out, settings, report)
+    if method == "manipnet":
         from cams.baselines.manipnet import train_manipnet
 
-        return {"grasptta": train_grasptta, "manipnet": train_manipnet}
-    raise AttributeError(name)
+        return train_manipnet(data, out, settings, report)
+    raise InvalidInputError(f"unknown baseline {method!r}; choose grasptta or manipnet")

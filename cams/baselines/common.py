@@ -92,7 +92,8 @@ def reference_parts(poses: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     out = np.zeros(stages, dtype=np.int64)
     later = 0
     for s in reversed(range(stages)):
-        later = found[s] if found[s] is not None else later
+        here = found[s]
+        later = later if here is None else here
         out[s] = later
     return out
 

@@ -40,7 +40,13 @@ from cams.baselines.common import (
     unpack_hands,
     whole_motions,
 )
-from cams.baselines.train import BaselineSettings, load_baseline, save_baseline, train_network
+from cams.baselines.train import (
+    BaselineSettings,
+    baseline_card,
+    load_baseline,
+    save_baseline,
+    train_network,
+)
 from cams.errors import InvalidInputError
 from cams.planner.data import TrainingData
 from cams.planner.model import PointNet, mlp
@@ -114,8 +120,7 @@ class GraspCvae(nn.Module):
 def _metric_clouds(data: TrainingData) -> Tensor:
     """(I, P, M, 6) each instance's surface points (metres, part frames) and normals."""
     points = data.arrays["points"].double()
-    lower = torch.as_tensor(data.arrays.get("npcs_lower", torch.zeros(0))).double()
-    upper = torch.as_tensor(data.arrays.get("npcs_upper", torch.zeros(0))).double()
+    lower, upper = data.arrays["npcs_lower"].double(), data.arrays["npcs_upper"].double()
     xyz = lower[:, :, None] + points[..., :3] * (upper - lower)[:, :, None]
     return torch.cat([xyz, points[..., 3:]], dim=-1).float()
 
@@ -187,6 +192,7 @@ def _loss_function(rig: HandRig, clouds: Tensor) -> Any:
     def loss(
         model: nn.Module, batch: dict[str, Tensor], generator: torch.Generator
     ) -> dict[str, Tensor]:
+        assert isinstance(model, GraspCvae)
         picked = clouds[batch["instance"]]
         if model.training:  # a fresh subset of each part's points per step
             ids = torch.randperm(clouds.shape[2], generator=generator)[:TRAIN_POINTS]
@@ -238,35 +244,9 @@ def train_grasptta(
     validation = train_network(
         model, _loss_function(rig, clouds), train, test, settings, log, report
     )
-    card = _card(data, "grasptta", settings, validation, time.perf_counter() - started)
+    card = baseline_card(data, "grasptta", settings, validation, time.perf_counter() - started)
     save_baseline(model, config, card, directory)
     return card
-
-
-def _card(
-    data: TrainingData,
-    method: str,
-    settings: BaselineSettings,
-    validation: dict[str, float],
-    seconds: float,
-) -> dict[str, Any]:
-    from dataclasses import asdict
-
-    return {
-        "method": method,
-        "category": data.category,
-        "hand": data.manifest["hand"],
-        "stages": data.manifest["stages"],
-        "parts": data.manifest["parts"],
-        "settings": asdict(settings),
-        "seconds": seconds,
-        "data": {
-            "sha256": data.digest,
-            "train_sequences": len(data.train),
-            "test_sequences": len(data.test),
-        },
-        "validation": validation,
-    }
 
 
 def load_grasptta(

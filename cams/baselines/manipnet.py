@@ -35,7 +35,13 @@ import torch
 from torch import Tensor, nn
 
 from cams.baselines.common import PointCloud, limit_span, whole_motions
-from cams.baselines.train import BaselineSettings, load_baseline, save_baseline, train_network
+from cams.baselines.train import (
+    BaselineSettings,
+    baseline_card,
+    load_baseline,
+    save_baseline,
+    train_network,
+)
 from cams.planner.data import TrainingData
 from cams.planner.model import mlp
 from cams.rotations import matrix_to_rotation_6d
@@ -264,7 +270,6 @@ def train_manipnet(
     (``<category>-manipnet``) in ``out``; return the card."""
     from pathlib import Path
 
-    from cams.baselines.grasptta import _card
     from cams.fitting import shared_rig
 
     started = time.perf_counter()
@@ -278,7 +283,7 @@ def train_manipnet(
     directory.mkdir(parents=True, exist_ok=True)
     log = directory / f"{data.category}-manipnet.csv"
     validation = train_network(model, _loss_function(rig), train, test, settings, log, report)
-    card = _card(data, "manipnet", settings, validation, time.perf_counter() - started)
+    card = baseline_card(data, "manipnet", settings, validation, time.perf_counter() - started)
     save_baseline(model, config, card, directory)
     return card
 

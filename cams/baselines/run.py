@@ -132,7 +132,7 @@ def manipnet_tracks(
 
     model, _ = load_manipnet(obj.category, checkpoint, hand)
     cloud = object_cloud(obj, seed)
-    out = []
+    out: list[tuple[Track, dict[str, dict[str, float]]]] = []
     for pose, wrist in wrists:
         rotation = axis_angle_to_matrix(pose[:, :3])
         angles = roll_out(model, rig, cloud, poses, rotation, wrist, start.angles[0])

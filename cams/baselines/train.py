@@ -27,11 +27,13 @@ from torch import Tensor, nn
 from cams import __version__
 from cams.errors import InvalidInputError, ModelFileError
 from cams.io.atomic import atomic_write, write_bytes_atomic
+from cams.planner.data import TrainingData
 
 __all__ = [
     "BASELINE_FORMAT",
     "BASELINE_VERSION",
     "BaselineSettings",
+    "baseline_card",
     "baseline_path",
     "load_baseline",
     "pretrained_baselines",
@@ -127,6 +129,31 @@ def _write_log(path: Path, history: list[dict[str, Any]]) -> None:
     writer.writeheader()
     writer.writerows(history)
     write_bytes_atomic(path, buffer.getvalue().encode())
+
+
+def baseline_card(
+    data: TrainingData,
+    method: str,
+    settings: BaselineSettings,
+    validation: dict[str, float],
+    seconds: float,
+) -> dict[str, Any]:
+    """What a baseline's card says of its training on ``data``."""
+    return {
+        "method": method,
+        "category": data.category,
+        "hand": data.manifest["hand"],
+        "stages": data.manifest["stages"],
+        "parts": data.manifest["parts"],
+        "settings": asdict(settings),
+        "seconds": seconds,
+        "data": {
+            "sha256": data.digest,
+            "train_sequences": len(data.train),
+            "test_sequences": len(data.test),
+        },
+        "validation": validation,
+    }
 
 
 def baseline_path(directory: str | os.PathLike[str], category: str, method: str) -> Path:

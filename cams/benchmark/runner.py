@@ -163,8 +163,8 @@ def run_case(
             )  # fmt: skip
             rows.append(_row(case, method, name, found.pen_percent, found.mov, found.art))
     for path in case.demonstrations:
-        found = score_file(path, mano_dir=mano_dir)
-        rows.append(_row(case, "gt", Path(path).name, found.pen_percent, found.mov, found.art))
+        shown = score_file(path, mano_dir=mano_dir)
+        rows.append(_row(case, "gt", Path(path).name, shown.pen_percent, shown.mov, shown.art))
     record = {"case": case.name, "category": case.category, "instance": case.instance,
               "samples": samples, "seed": seed, "methods": list(methods), "rows": rows,
               "seconds": seconds}  # fmt: skip
@@ -233,7 +233,7 @@ def run_benchmark(
             records.append(done)
             if progress is not None:
                 progress(case.name)
-    settings = {"methods": methods, "samples": samples, "seed": seed, "hand": hand,
+    settings: dict[str, Any] = {"methods": methods, "samples": samples, "seed": seed, "hand": hand,
                 "mano_dir": mano_dir}  # fmt: skip
     if ray is not None:
 
@@ -242,7 +242,7 @@ def run_benchmark(
             if progress is not None:
                 progress(todo[index].name)
 
-        job = functools.partial(run_case, **settings)
+        job: Any = functools.partial(run_case, **settings)
         outcomes: list[Any] = run_on_ray(ray, job, todo, label=lambda c: c.name, received=received)
     else:
         job = functools.partial(_run_and_write, out=os.fspath(folder), **settings)

@@ -332,7 +332,7 @@ def synthesize_hand(
         "patch_weights": contact[None],
     }
     current, losses = _stage2(
-        rig, obj, part_poses, first, patches, settings, contact.any(), report, done
+        rig, obj, part_poses, first, patches, settings, bool(contact.any()), report, done
     )
     pose, wrist = variables_to_pose(rig, current.variables)
     return (

@@ -181,7 +181,7 @@ def synthesize_methods(
     rig = shared_rig(hand, mano_dir)
     h0 = _start_track(start)
     hands: dict[str, list[Any]] = {}
-    plans: list[Plan | None] = [None] * samples
+    sampled: list[Plan] = []
     clock = {} if timings is None else timings
     started = time.perf_counter()
 
@@ -193,8 +193,8 @@ def synthesize_methods(
 
     with _torch_threads(threads):
         if needs_cams or "cams-" in wanted:
-            plans = list(
-                sample_plans(model, obj, poses, bounds, start.pose, start.wrist, samples, seed)
+            sampled = sample_plans(
+                model, obj, poses, bounds, start.pose, start.wrist, samples, seed
             )
             lap("plans")
         runs = [("cams", settings.stage2_rounds)] if needs_cams else []
@@ -203,36 +203,38 @@ def synthesize_methods(
             fits = replace(settings, stage2_rounds=rounds)
             hands[name] = [
                 synthesize_hand(rig, obj, poses, plan, h0, fits, _sample_progress(progress, b))
-                for b, plan in enumerate(plans)
+                for b, plan in enumerate(sampled)
             ]
             lap(name)
-        for name, make in (("grasptta", grasptta_tracks), ("manipnet", manipnet_tracks)):
+        for name in ("grasptta", "manipnet"):
             if not wanted & {name, f"{name}-opt"}:
                 continue
+            checkpoint = baselines.get(name)
             if name == "grasptta":
-                tracks = make(
-                    rig, obj, poses, bounds, h0, samples, seed, baselines.get(name), hand_name
+                tracks = grasptta_tracks(
+                    rig, obj, poses, bounds, h0, samples, seed, checkpoint, hand_name
                 )
             else:
                 wrists = [(pose, wrist) for pose, wrist, _ in hands["cams"]]
-                tracks = make(rig, obj, poses, wrists, h0, seed, baselines.get(name), hand_name)
+                tracks = manipnet_tracks(rig, obj, poses, wrists, h0, seed, checkpoint, hand_name)
             lap(name)
             for variant, refine in ((name, False), (f"{name}-opt", True)):
-                if variant in wanted:
-                    hands[variant] = [
-                        finish_hands(
-                            rig,
-                            obj,
-                            poses,
-                            track,
-                            losses,
-                            refine,
-                            settings,
-                            _sample_progress(progress, b),
-                        )
-                        for b, (track, losses) in enumerate(tracks)
-                    ]
-                    lap(variant)
+                if variant not in wanted:
+                    continue
+                hands[variant] = [
+                    finish_hands(
+                        rig,
+                        obj,
+                        poses,
+                        track,
+                        losses,
+                        refine,
+                        settings,
+                        _sample_progress(progress, b),
+                    )
+                    for b, (track, losses) in enumerate(tracks)
+                ]
+                lap(variant)
         out: dict[str, list[Synthesis]] = {}
         for method in methods:
             out[method] = []
@@ -251,7 +253,7 @@ def synthesize_methods(
                     seed=seed + b,
                     cams_version=__version__,
                 )
-                plan = None if method.startswith("grasptta") else plans[b]
+                plan = sampled[b] if sampled and not method.startswith("grasptta") else None
                 out[method].append(Synthesis(motion, plan, losses))
     return out
 
