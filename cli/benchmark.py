@@ -22,9 +22,11 @@ def benchmark(
         list[Path] | None,
         typer.Option(
             "--data",
-            metavar="DIR",
-            help="A dataset folder of `cams dataset make` (repeatable): its test instances, "
-            "with its test sequences as the GT row (default: the built-in test split, no GT).",
+            metavar="PATH",
+            help="Repeatable. A dataset folder of `cams dataset make`: its test instances, with "
+            "its test sequences as the GT row; or motion files, a HOI4D folder or released meta "
+            "files: each test sequence (every fifth shape) is a task, and the GT (default: the "
+            "built-in test split, no GT).",
         ),
     ] = None,
     samples: Annotated[int, typer.Option("--samples", min=1, max=100, help="Samples.")] = 5,
@@ -60,6 +62,7 @@ def benchmark(
         check_checkpoints,
         contact_sheet_image,
         dataset_cases,
+        motion_cases,
         run_benchmark,
         table_markdown,
     )
@@ -87,12 +90,18 @@ def benchmark(
         print_error(f"unknown hand model {hand!r}; choose builtin or mano")
         raise typer.Exit(_EXIT_BAD_INPUT)
     for path in data or []:
-        if not path.is_dir():
-            print_error(f"{str(path)!r} is not a dataset folder")
+        if not path.exists():
+            print_error(f"{str(path)!r} does not exist")
             raise typer.Exit(_EXIT_BAD_INPUT)
     check_checkpoints(chosen, asked, hand)  # a missing network: one sentence, before any work
-    cases = dataset_cases(data, chosen, instances) if data else builtin_cases(chosen, instances)
     where = None if mano_dir is None else str(mano_dir)
+    datasets = [p for p in data or [] if _is_dataset(p)]
+    others = [p for p in data or [] if p not in datasets]
+    cases = [] if data else builtin_cases(chosen, instances)
+    if datasets:
+        cases += dataset_cases(datasets, chosen, instances)
+    if others:
+        cases += motion_cases(others, chosen, out, hand, where, instances)
     out.mkdir(parents=True, exist_ok=True)
     columns = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=stderr_console(), transient=True) as bar:
@@ -141,3 +150,15 @@ def benchmark(
     stderr_console().print(plain(f"wrote {out / 'table.md'}, table.json, contact_sheet.png"))
     if failures:
         raise typer.Exit(_EXIT_BAD_INPUT)
+
+
+def _is_dataset(path: Path) -> bool:
+    """Whether ``path`` is a dataset folder of `cams dataset make` (its manifest says so)."""
+    from cams.dataset.storage import read_manifest
+    from cams.errors import ModelFileError
+
+    try:
+        read_manifest(path)
+    except (FileNotFoundError, NotADirectoryError, ModelFileError):
+        return False
+    return True

@@ -24,7 +24,7 @@ from cams.baselines.run import object_cloud
 from cams.dataset.sequence import GeneratorSettings, SequenceSpec, generate_sequence
 from cams.errors import ModelFileError
 from cams.fitting import shared_rig
-from cams.motion import save_motion
+from cams.motion import load_motion, save_motion
 from cams.objects.examples import example_goal_document
 from cams.objects.generators import generate
 from cams.objects.goals import parse_goals
@@ -274,7 +274,7 @@ def test_cams_benchmark_refuses_bad_input_in_one_sentence(tmp_path, monkeypatch)
     for extra, words in (
         (["--methods", "graspnet"], "unknown method"),
         (["--categories", "teapot"], "unknown category"),
-        (["--data", str(tmp_path / "none")], "not a dataset folder"),
+        (["--data", str(tmp_path / "none")], "does not exist"),
     ):
         result = runner.invoke(app, [*base, *extra])
         assert result.exit_code == 2, result.output
@@ -304,3 +304,29 @@ def test_cams_train_refuses_an_unknown_method(training_file, tmp_path):
     )  # fmt: skip
     assert result.exit_code == 2 and "unknown method" in result.output
     assert not list(tmp_path.iterdir())
+
+
+def test_cams_benchmark_takes_the_test_sequences_of_motion_files(tmp_path):
+    """Motion files (here the built-in generator's; HOI4D's import the same way): each test
+    sequence is a task (its object, goals and start hand) and the GT."""
+    folder = tmp_path / "motions"
+    folder.mkdir()
+    records = []
+    for instance, split in ((11, "train"), (13, "test")):
+        spec = SequenceSpec("pliers", instance, split, "precision_pinch", 1)
+        name = f"pliers-{instance}.npz"
+        save_motion(generate_sequence(spec, QUICK).motion, folder / name)
+        records.append({"file": name, "split": split, "mode": "precision_pinch", "instance": 0})
+    (folder / "manifest.json").write_text(json.dumps({"sequences": records}))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(
+        app, ["benchmark", "--data", str(folder), "--categories", "pliers", "--samples", "1",
+              "--methods", "cams-", "--out", str(out), "--workers", "1"],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "cases" / "pliers-13.json").read_text())
+    assert {r["method"] for r in record["rows"]} == {"cams-", "gt"}
+    motion = load_motion(out / "motions" / "pliers-13-cams--s0.npz")
+    given = load_motion(folder / "pliers-13.npz")
+    np.testing.assert_allclose(motion.joint_values, given.joint_values, atol=1e-9)  # its goals
+    np.testing.assert_allclose(motion.wrist[0], given.wrist[0], atol=1e-9)  # its start hand

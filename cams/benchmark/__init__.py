@@ -12,6 +12,8 @@ from cams.benchmark.runner import (
     builtin_cases,
     check_checkpoints,
     dataset_cases,
+    motion_cases,
+    motion_goals,
     run_benchmark,
     run_case,
 )
@@ -26,6 +28,8 @@ __all__ = [
     "check_checkpoints",
     "contact_sheet_image",
     "dataset_cases",
+    "motion_cases",
+    "motion_goals",
     "run_benchmark",
     "run_case",
     "table_markdown",

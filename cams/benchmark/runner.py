@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cams.errors import InvalidInputError
 
 __all__ = [
@@ -26,6 +28,8 @@ __all__ = [
     "builtin_cases",
     "check_checkpoints",
     "dataset_cases",
+    "motion_cases",
+    "motion_goals",
     "run_benchmark",
     "run_case",
 ]
@@ -38,14 +42,19 @@ BENCHMARK_METHODS = (
 
 @dataclass(frozen=True)
 class Case:
-    """One test instance: ``category:seed``, with its demonstrations (GT) where known."""
+    """One test instance: ``category:seed``, with its demonstrations (GT) where known; or one
+    test sequence of motion files (``motion``: its object, goals and start hand are the
+    methods' task, and it is the GT)."""
 
     category: str
     instance: int
     demonstrations: tuple[str, ...] = ()
+    motion: str | None = None
 
     @property
     def name(self) -> str:
+        if self.motion is not None:
+            return Path(self.motion).stem
         return f"{self.category}-{self.instance}"
 
 
@@ -104,6 +113,74 @@ def dataset_cases(
     return cases
 
 
+def motion_cases(
+    paths: Sequence[str | os.PathLike[str]],
+    categories: Sequence[str],
+    out: str | os.PathLike[str],
+    hand: str = "builtin",
+    mano_dir: str | None = None,
+    instances: int | None = None,
+) -> list[Case]:
+    """The test sequences among motion files, a HOI4D folder or released meta files
+    (:func:`cams.representation.preprocess.find_motions`): the sequences of every fifth shape
+    (the planner's split where none is recorded), each one case. Imported sequences are written
+    as motion files into ``OUT/gt`` (they are the GT row).
+
+    Raises:
+        InvalidInputError: nothing readable, or no test sequence of the categories.
+    """
+    import zlib
+
+    from cams.motion import load_motion, save_motion
+    from cams.representation.preprocess import find_motions
+
+    found = find_motions(paths, hand=hand, mano_dir=mano_dir)
+    shapes: dict[int, int] = {}
+    cases = []
+    folder = Path(out) / "gt"
+    for item in found.items:
+        name, motion = (item.stem, load_motion(item)) if isinstance(item, Path) else item
+        obj = motion.object
+        if obj.category not in categories:
+            continue
+        key = zlib.crc32(b"".join(p.vertices.tobytes() for p in obj.parts))
+        shape = shapes.setdefault(key, len(shapes))
+        split = found.labels.get(f"{name}.npz", {}).get("split")
+        if split != "test" and (split is not None or shape % 5 != 4):
+            continue
+        if isinstance(item, Path):
+            path = item
+        else:
+            path = folder / f"{Path(name).stem}.npz"
+            folder.mkdir(parents=True, exist_ok=True)
+            save_motion(motion, path)
+        cases.append(Case(obj.category, shape, (os.fspath(path),), os.fspath(path)))
+    if not cases:
+        shown = ", ".join(repr(os.fspath(p)) for p in paths)
+        raise InvalidInputError(f"no test-split sequence of {', '.join(categories)} in {shown}")
+    kept = sorted({c.instance for c in cases})[:instances]
+    return [c for c in cases if c.instance in kept]
+
+
+def motion_goals(motion: Any) -> Any:
+    """The goal sequence a motion follows: its start state and each stage's end state (the
+    joint values and the root part's pose at the stage boundaries)."""
+    from cams.objects.goals import GoalSequence, Stage, State
+
+    bounds = [int(b) for b in motion.stage_boundaries]
+    names = list(motion.joint_names)
+
+    def state(frame: int) -> State:
+        joints = {n: float(motion.joint_values[frame, j]) for j, n in enumerate(names)}
+        return State(joints, np.array(motion.part_poses[frame, 0]))
+
+    stages = tuple(
+        Stage(name, bounds[s + 1] - bounds[s], state(bounds[s + 1]))
+        for s, name in enumerate(motion.stage_names)
+    )
+    return GoalSequence(category=motion.object.category, start=state(0), stages=stages)
+
+
 def check_checkpoints(categories: Sequence[str], methods: Sequence[str], hand: str) -> None:
     """Every network the methods need for the categories is there (one sentence if not).
 
@@ -144,12 +221,20 @@ def run_case(
     from cams.objects.resolve import resolve_object
     from cams.synthesis import synthesize_methods
 
-    obj = resolve_object(f"{case.category}:{case.instance}", None, None)
-    goals = parse_goals(example_goal_document(case.category), obj)
+    start = None
+    if case.motion is not None:  # the task of a test sequence: its object, goals and H0
+        from cams.motion import load_motion
+        from cams.synthesis.start import load_start_hand
+
+        given = load_motion(case.motion)
+        obj, goals, start = given.object, motion_goals(given), load_start_hand(case.motion)
+    else:
+        obj = resolve_object(f"{case.category}:{case.instance}", None, None)
+        goals = parse_goals(example_goal_document(case.category), obj)
     seconds: dict[str, float] = {}
     results = synthesize_methods(
-        obj, goals, methods=methods, samples=samples, seed=seed, hand=hand, mano_dir=mano_dir,
-        threads=1, timings=seconds,
+        obj, goals, start, methods=methods, samples=samples, seed=seed, hand=hand,
+        mano_dir=mano_dir, threads=1, timings=seconds,
     )  # fmt: skip
     rows, files = [], {}
     for method, syntheses in results.items():

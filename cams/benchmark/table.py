@@ -62,7 +62,7 @@ def _cell(values: dict[str, Any] | None) -> str:
     if not values or values.get("sequences") == 0:
         return "—"
     pen, mov, art = values["pen_percent"], values["mov"], values["art"]
-    return f"{pen:.2f} / {mov:.3f} / " + ("N/A" if art is None else f"{art:.3f}")
+    return f"{pen:.3f} / {mov:.3f} / " + ("N/A" if art is None else f"{art:.3f}")
 
 
 def table_markdown(table: dict[str, Any], categories: Sequence[str], note: str = "") -> str:
