@@ -127,7 +127,7 @@ def _bad_cases(tmp_path):
         "NaN start hand": (["--start-hand", nan_hand], "NaN"),
         "start hand outside the limits": (["--start-hand", bent], "limits"),
         "unwritable out": (["--out", blocked / "inside"], "cannot write"),
-        "unknown method": (["--method", "grasptta"], "method"),
+        "unknown method": (["--method", "graspnet"], "method"),
     }
 
 
