@@ -1,4 +1,5 @@
-"""Shared fixtures: real and generated meshes (query points: cams.geometry.sampling)."""
+"""Shared fixtures: real and generated meshes (query points: cams.geometry.sampling), and a
+small training file of `cams preprocess`."""
 
 from functools import cache
 from pathlib import Path
@@ -89,3 +90,35 @@ def named_mesh(request):
     loader, watertight = MESHES[request.param]
     v, f = loader()
     return request.param, v, f, watertight
+
+
+#: The generator's settings for quick demonstrations (tests of what learns from them).
+QUICK_STEPS = {
+    "keyframe_steps": 40, "approach_steps": 10, "manipulation_steps": 20, "tracking_steps": 5,
+    "stride": 3,
+}  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def training_file(tmp_path_factory):
+    """Four pliers demonstrations (a train and a test instance, both grasp modes), as
+    `cams preprocess` writes them."""
+    import json
+
+    from cams.dataset.sequence import GeneratorSettings, SequenceSpec, generate_sequence
+    from cams.motion import save_motion
+    from cams.representation.preprocess import find_motions, preprocess
+
+    folder = tmp_path_factory.mktemp("pliers")
+    records = []
+    for instance, split in ((11, "train"), (13, "test")):
+        for mode in ("power_squeeze", "precision_pinch"):
+            spec = SequenceSpec("pliers", instance, split, mode, 1)
+            name = f"pliers-{instance}-{mode}.npz"
+            motion = generate_sequence(spec, GeneratorSettings(**QUICK_STEPS)).motion
+            save_motion(motion, folder / name)
+            records.append({"file": name, "split": split, "mode": mode, "instance": instance})
+    (folder / "manifest.json").write_text(json.dumps({"sequences": records}))
+    out = tmp_path_factory.mktemp("data") / "pliers.npz"
+    preprocess(find_motions([folder]), out, seed=0, workers=1)
+    return out

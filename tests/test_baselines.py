@@ -30,7 +30,6 @@ from cams.objects.generators import generate
 from cams.objects.goals import parse_goals
 from cams.objects.trajectory import object_trajectory
 from cams.planner import load_training_data
-from cams.representation.preprocess import find_motions, preprocess
 from cams.rotations import axis_angle_to_matrix
 from cli.main import app
 
@@ -38,23 +37,6 @@ QUICK = GeneratorSettings(
     keyframe_steps=40, approach_steps=10, manipulation_steps=20, tracking_steps=5, stride=3
 )
 TINY = BaselineSettings(epochs=2, batch_size=8, learning_rate=1e-3, seed=0)
-
-
-@pytest.fixture(scope="module")
-def training_file(tmp_path_factory):
-    """Four pliers demonstrations (a train and a test instance, both grasp modes)."""
-    folder = tmp_path_factory.mktemp("pliers")
-    records = []
-    for instance, split in ((11, "train"), (13, "test")):
-        for mode in ("power_squeeze", "precision_pinch"):
-            spec = SequenceSpec("pliers", instance, split, mode, 1)
-            name = f"pliers-{instance}-{mode}.npz"
-            save_motion(generate_sequence(spec, QUICK).motion, folder / name)
-            records.append({"file": name, "split": split, "mode": mode, "instance": instance})
-    (folder / "manifest.json").write_text(json.dumps({"sequences": records}))
-    out = tmp_path_factory.mktemp("data") / "pliers.npz"
-    preprocess(find_motions([folder]), out, seed=0, workers=1)
-    return out
 
 
 def _laptop():

@@ -15,9 +15,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
-from cams.dataset.sequence import GeneratorSettings, SequenceSpec, generate_sequence
 from cams.errors import InvalidInputError, ModelFileError
-from cams.motion import save_motion
 from cams.planner import (
     CamsCvae,
     LossWeights,
@@ -33,13 +31,9 @@ from cams.planner.data import Batch
 from cams.planner.evaluate import ModeClassifier, valid_samples
 from cams.planner.losses import planner_loss
 from cams.planner.model import temporal_encoding
-from cams.representation.preprocess import find_motions, preprocess
 from cli.main import app
 
 ROOT = Path(__file__).resolve().parent.parent
-QUICK = GeneratorSettings(
-    keyframe_steps=40, approach_steps=10, manipulation_steps=20, tracking_steps=5, stride=3
-)
 #: Small widths: the tests train for seconds.
 TINY = {
     "point_dim": 8,
@@ -50,24 +44,6 @@ TINY = {
     "target_width": 32,
     "sequence_width": 32,
 }
-
-
-@pytest.fixture(scope="module")
-def training_file(tmp_path_factory):
-    """Four pliers demonstrations (a train and a test instance, both grasp modes), as
-    `cams preprocess` writes them."""
-    folder = tmp_path_factory.mktemp("pliers")
-    records = []
-    for instance, split in ((11, "train"), (13, "test")):
-        for mode in ("power_squeeze", "precision_pinch"):
-            spec = SequenceSpec("pliers", instance, split, mode, 1)
-            name = f"pliers-{instance}-{mode}.npz"
-            save_motion(generate_sequence(spec, QUICK).motion, folder / name)
-            records.append({"file": name, "split": split, "mode": mode, "instance": instance})
-    (folder / "manifest.json").write_text(json.dumps({"sequences": records}))
-    out = tmp_path_factory.mktemp("data") / "pliers.npz"
-    preprocess(find_motions([folder]), out, seed=0, workers=1)
-    return out
 
 
 def _settings(**kw):

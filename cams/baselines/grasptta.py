@@ -24,7 +24,6 @@ not refined); the motion is the interpolation between the snapshots, riding with
 from __future__ import annotations
 
 import os
-import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -40,13 +39,7 @@ from cams.baselines.common import (
     unpack_hands,
     whole_motions,
 )
-from cams.baselines.train import (
-    BaselineSettings,
-    baseline_card,
-    load_baseline,
-    save_baseline,
-    train_network,
-)
+from cams.baselines.train import BaselineSettings, fit_and_save, load_baseline
 from cams.errors import InvalidInputError
 from cams.planner.data import TrainingData
 from cams.planner.model import PointNet, mlp
@@ -226,27 +219,15 @@ def train_grasptta(
 ) -> dict[str, Any]:
     """Train the GraspTTA-style CVAE of ``data``'s category; write its checkpoint and card
     (``<category>-grasptta``) in ``out``; return the card."""
-    from pathlib import Path
-
-    from cams.fitting import shared_rig
-
-    started = time.perf_counter()
-    rig = shared_rig(data.manifest["hand"].split()[0])
     clouds = _metric_clouds(data)
-    train = snapshot_examples(data, rig, data.train)
-    test = snapshot_examples(data, rig, data.test)
     config = GraspConfig(data.stages, data.parts)
-    torch.manual_seed(settings.seed)
-    model = GraspCvae(config)
-    directory = Path(out)
-    directory.mkdir(parents=True, exist_ok=True)
-    log = directory / f"{data.category}-grasptta.csv"
-    validation = train_network(
-        model, _loss_function(rig, clouds), train, test, settings, log, report
-    )
-    card = baseline_card(data, "grasptta", settings, validation, time.perf_counter() - started)
-    save_baseline(model, config, card, directory)
-    return card
+    return fit_and_save(
+        "grasptta", data, out, settings,
+        examples=lambda rig, rows: snapshot_examples(data, rig, rows),
+        build=lambda: (GraspCvae(config), config),
+        loss=lambda rig: _loss_function(rig, clouds),
+        report=report,
+    )  # fmt: skip
 
 
 def load_grasptta(

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import functools
 import os
-import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -35,13 +34,7 @@ import torch
 from torch import Tensor, nn
 
 from cams.baselines.common import PointCloud, limit_span, whole_motions
-from cams.baselines.train import (
-    BaselineSettings,
-    baseline_card,
-    load_baseline,
-    save_baseline,
-    train_network,
-)
+from cams.baselines.train import BaselineSettings, fit_and_save, load_baseline
 from cams.planner.data import TrainingData
 from cams.planner.model import mlp
 from cams.rotations import matrix_to_rotation_6d
@@ -268,24 +261,14 @@ def train_manipnet(
 ) -> dict[str, Any]:
     """Train the ManipNet-style network of ``data``'s category; write its checkpoint and card
     (``<category>-manipnet``) in ``out``; return the card."""
-    from pathlib import Path
-
-    from cams.fitting import shared_rig
-
-    started = time.perf_counter()
-    rig = shared_rig(data.manifest["hand"].split()[0])
-    train = frame_examples(data, rig, data.train)
-    test = frame_examples(data, rig, data.test)
     config = FingerNetConfig()
-    torch.manual_seed(settings.seed)
-    model = FingerNet(config)
-    directory = Path(out)
-    directory.mkdir(parents=True, exist_ok=True)
-    log = directory / f"{data.category}-manipnet.csv"
-    validation = train_network(model, _loss_function(rig), train, test, settings, log, report)
-    card = baseline_card(data, "manipnet", settings, validation, time.perf_counter() - started)
-    save_baseline(model, config, card, directory)
-    return card
+    return fit_and_save(
+        "manipnet", data, out, settings,
+        examples=lambda rig, rows: frame_examples(data, rig, rows),
+        build=lambda: (FingerNet(config), config),
+        loss=_loss_function,
+        report=report,
+    )  # fmt: skip
 
 
 def load_manipnet(

@@ -35,6 +35,7 @@ __all__ = [
     "BaselineSettings",
     "baseline_card",
     "baseline_path",
+    "fit_and_save",
     "load_baseline",
     "pretrained_baselines",
     "save_baseline",
@@ -129,6 +130,36 @@ def _write_log(path: Path, history: list[dict[str, Any]]) -> None:
     writer.writeheader()
     writer.writerows(history)
     write_bytes_atomic(path, buffer.getvalue().encode())
+
+
+def fit_and_save(
+    method: str,
+    data: TrainingData,
+    out: str | os.PathLike[str],
+    settings: BaselineSettings,
+    examples: Callable[[Any, np.ndarray], dict[str, Tensor]],
+    build: Callable[[], tuple[nn.Module, Any]],
+    loss: Callable[[Any], LossFunction],
+    report: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """What training a baseline is: its examples of the train and test sequences
+    (``examples(rig, rows)``), the network ``build()`` makes (with its config) from the seed,
+    :func:`train_network` with ``loss(rig)``, then the checkpoint and card
+    (``<category>-<method>``) and the CSV log in ``out``. Returns the card."""
+    from cams.fitting import shared_rig
+
+    started = time.perf_counter()
+    rig = shared_rig(data.manifest["hand"].split()[0])
+    train, test = examples(rig, data.train), examples(rig, data.test)
+    torch.manual_seed(settings.seed)
+    model, config = build()
+    directory = Path(out)
+    directory.mkdir(parents=True, exist_ok=True)
+    log = directory / f"{data.category}-{method}.csv"
+    validation = train_network(model, loss(rig), train, test, settings, log, report)
+    card = baseline_card(data, method, settings, validation, time.perf_counter() - started)
+    save_baseline(model, config, card, directory)
+    return card
 
 
 def baseline_card(
