@@ -20,7 +20,7 @@ def main() -> None:
     parser.add_argument("--categories", default="laptop,bucket,scissors,pliers,kettle")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    from cams.benchmark import BENCHMARK_METHODS, builtin_cases, run_benchmark
+    from cams.benchmark import BENCHMARK_METHODS, builtin_cases, method_seconds, run_benchmark
 
     categories = args.categories.split(",")
     cases = builtin_cases(categories, args.instances)
@@ -29,10 +29,7 @@ def main() -> None:
         cases, args.out, BENCHMARK_METHODS, args.samples, workers=args.workers
     )
     wall = time.perf_counter() - started
-    seconds: dict[str, float] = {}
-    for record in records:
-        for name, value in record.get("seconds", {}).items():
-            seconds[name] = seconds.get(name, 0.0) + value
+    seconds = method_seconds(records)
     samples = len(records) * args.samples
     shape = f"{len(records)} instances x {args.samples} samples, {args.workers} workers"
     print(f"{shape}: {wall:.0f} s wall")

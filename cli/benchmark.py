@@ -62,6 +62,7 @@ def benchmark(
         check_checkpoints,
         contact_sheet_image,
         dataset_cases,
+        method_seconds,
         motion_cases,
         run_benchmark,
         table_markdown,
@@ -121,10 +122,7 @@ def benchmark(
             "demonstrations of these test instances."
         )
     )
-    seconds: dict[str, float] = {}
-    for record in records:
-        for name, value in record.get("seconds", {}).items():
-            seconds[name] = seconds.get(name, 0.0) + value
+    seconds = method_seconds(records)
     timing = "Seconds of each method's own work (one thread per worker), summed: " + ", ".join(
         f"{name} {value:.0f}" for name, value in seconds.items()
     )

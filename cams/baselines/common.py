@@ -17,11 +17,8 @@ from torch import Tensor
 
 from cams.errors import InvalidInputError
 from cams.planner.data import TrainingData
-from cams.rotations import (
-    angular_displacement,
-    matrix_to_rotation_6d,
-    rotation_6d_to_matrix,
-)
+from cams.planner.evaluate import part_motion
+from cams.rotations import matrix_to_rotation_6d, rotation_6d_to_matrix
 
 if TYPE_CHECKING:
     from cams.fitting import HandRig
@@ -33,6 +30,7 @@ __all__ = [
     "hand_vectors",
     "limit_span",
     "moving_part",
+    "posed_hands",
     "reference_parts",
     "unpack_hands",
     "whole_motions",
@@ -40,8 +38,6 @@ __all__ = [
 ]
 
 HAND_SIZE = 54
-#: A part moves in a stage when its pose changes by more than this (metres, radians).
-_MOVE_DISTANCE, _MOVE_ANGLE = 0.005, 0.05
 
 
 def limit_span(rig: HandRig) -> Tensor:
@@ -63,6 +59,33 @@ def unpack_hands(rig: HandRig, vectors: Tensor) -> tuple[Tensor, Tensor, Tensor]
     return rotation_6d_to_matrix(vectors[..., :6]), vectors[..., 6:9], angles
 
 
+def posed_hands(
+    rig: HandRig,
+    rotation: np.ndarray,
+    wrist: np.ndarray,
+    angles: np.ndarray,
+    vertex_ids: Tensor | None = None,
+    chunk: int = 4096,
+) -> tuple[np.ndarray, np.ndarray]:
+    """B hands (rotations (B, 3, 3), wrists (B, 3), anatomical angles (B, 15, 3)) posed without
+    gradients, ``chunk`` at a time: (B, 21, 3) world joints and (B, N, 3) the vertices
+    ``vertex_ids`` (every vertex if None)."""
+    joints, vertices = [], []
+    with torch.no_grad():
+        for start in range(0, len(rotation), chunk):
+            part = slice(start, start + chunk)
+            out = rig.pose(
+                rig.rest(),
+                torch.as_tensor(rotation[part], dtype=torch.float32),
+                torch.as_tensor(angles[part], dtype=torch.float32),
+                torch.as_tensor(wrist[part], dtype=torch.float32),
+                vertex_ids,
+            )
+            joints.append(out.joints.double().numpy())
+            vertices.append(out.vertices.double().numpy())
+    return np.concatenate(joints), np.concatenate(vertices)
+
+
 def _pose_matrices(poses: np.ndarray) -> np.ndarray:
     """(..., 4, 4) from (..., 9) poses (6D rotation, translation)."""
     out = np.zeros((*poses.shape[:-1], 4, 4))
@@ -76,12 +99,10 @@ def moving_part(poses: np.ndarray, start: int, end: int) -> int | None:
     """The part whose pose (frames, P, 4, 4) changes most between frames ``start`` and ``end``
     (rotation in radians plus translation in metres), or None if none moves."""
     a, b = poses[start], poses[end]
-    angle = np.linalg.norm(angular_displacement(a[:, :3, :3], b[:, :3, :3]), axis=-1)
-    shift = np.linalg.norm(b[:, :3, 3] - a[:, :3, 3], axis=-1)
-    moved = (angle > _MOVE_ANGLE) | (shift > _MOVE_DISTANCE)
+    moved, amount = part_motion(a[:, :3, :3], b[:, :3, :3], a[:, :3, 3], b[:, :3, 3])
     if not moved.any():
         return None
-    return int(np.argmax(np.where(moved, angle + shift, -1.0)))
+    return int(np.argmax(np.where(moved, amount, -1.0)))
 
 
 def reference_parts(poses: np.ndarray, bounds: np.ndarray) -> np.ndarray:

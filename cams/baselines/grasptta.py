@@ -35,6 +35,7 @@ from cams.baselines.common import (
     HAND_SIZE,
     PointCloud,
     hand_vectors,
+    posed_hands,
     reference_parts,
     unpack_hands,
     whole_motions,
@@ -342,26 +343,18 @@ def _posed(
     rig: HandRig, rotation: np.ndarray, wrist: np.ndarray, angles: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(S, 5, 3) pad points and (S, V, 3) vertices of hands in the world."""
-    with torch.no_grad():
-        out = rig.pose(
-            rig.rest(),
-            torch.as_tensor(rotation, dtype=torch.float32),
-            torch.as_tensor(angles, dtype=torch.float32),
-            torch.as_tensor(wrist, dtype=torch.float32),
-        )
-    vertices = out.vertices.double().numpy()
-    pads = vertices[:, rig.pad_ids.numpy()].mean(axis=2)
-    return pads, vertices
+    _, vertices = posed_hands(rig, rotation, wrist, angles)
+    return vertices[:, rig.pad_ids.numpy()].mean(axis=2), vertices
 
 
 def _contact_and_depth(
-    rig: HandRig,
     obj: ArticulatedObject,
     poses: np.ndarray,
-    hands: tuple[np.ndarray, ...],
+    pads: np.ndarray,
+    vertices: np.ndarray,
     touching: np.ndarray,
 ) -> tuple[float, float]:
-    pads, vertices = _posed(rig, *hands)
+    """The contact pads' mean distance to the surface and the summed penetration depth."""
     pad_distance = np.abs(surface_query(obj, poses, pads)[0])
     depth = np.maximum(-surface_query(obj, poses, vertices)[0], 0.0)
     contact = float(pad_distance[touching].mean()) if touching.any() else 0.0
@@ -384,10 +377,10 @@ def adapt_grasps(
     from cams.fitting.bounded import axis_angle_to_angles
     from cams.rotations import axis_angle_to_matrix
 
-    pads, _ = _posed(rig, rotation, wrist, angles)
+    pads, vertices = _posed(rig, rotation, wrist, angles)
     distance, closest, normal = surface_query(obj, poses, pads)
     touching = np.abs(distance) < TTA_CONTACT_DISTANCE
-    before = _contact_and_depth(rig, obj, poses, (rotation, wrist, angles), touching)
+    before = _contact_and_depth(obj, poses, pads, vertices, touching)
     variables = track_variables(rig, rotation[None], wrist[None], angles[None])
     targets = FitTargets(
         # The pad point is the mean of the pad's skin: on the surface, its rim would sink in.
@@ -407,7 +400,9 @@ def adapt_grasps(
     new_rotation = axis_angle_to_matrix(pose[:, :3]).numpy()
     new_angles = axis_angle_to_angles(pose[:, 3:].float(), rig.frames, rig.side).double().numpy()
     new_wrist = moved[0].detach().double().numpy()
-    after = _contact_and_depth(rig, obj, poses, (new_rotation, new_wrist, new_angles), touching)
+    after = _contact_and_depth(
+        obj, poses, *_posed(rig, new_rotation, new_wrist, new_angles), touching
+    )
     return Adapted(new_rotation, new_wrist, new_angles, before[0], after[0], before[1], after[1])
 
 

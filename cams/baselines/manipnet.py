@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from cams.baselines.common import PointCloud, limit_span, whole_motions
+from cams.baselines.common import PointCloud, limit_span, posed_hands, whole_motions
 from cams.baselines.train import BaselineSettings, fit_and_save, load_baseline
 from cams.planner.data import TrainingData
 from cams.planner.model import mlp
@@ -137,28 +137,6 @@ def hand_sensors(
     ).astype(np.float32)
 
 
-def _pose_joints(
-    rig: HandRig, rotation: np.ndarray, wrist: np.ndarray, angles: np.ndarray
-) -> np.ndarray:
-    """(B, 21, 3) world joints, posed in chunks."""
-    out = []
-    with torch.no_grad():
-        for start in range(0, len(rotation), 4096):
-            part = slice(start, start + 4096)
-            out.append(
-                rig.pose(
-                    rig.rest(),
-                    torch.as_tensor(rotation[part], dtype=torch.float32),
-                    torch.as_tensor(angles[part], dtype=torch.float32),
-                    torch.as_tensor(wrist[part], dtype=torch.float32),
-                    rig.tip_ids[:0],
-                )
-                .joints.double()
-                .numpy()
-            )
-    return np.concatenate(out)
-
-
 def _unit(rig: HandRig, angles: np.ndarray) -> np.ndarray:
     """(..., 45) unit angles of anatomical angles (..., 15, 3) (numpy)."""
     lower, span = rig.lower.double().numpy(), limit_span(rig).double().numpy()
@@ -207,7 +185,7 @@ def frame_examples(data: TrainingData, rig: HandRig, rows: np.ndarray) -> dict[s
         unit = _unit(rig, angles)
         now = np.arange(1, count)
         after = np.minimum(now + 1, count - 1)
-        joints = _pose_joints(rig, rotation[now], wrist[now], angles[now - 1])
+        joints = posed_hands(rig, rotation[now], wrist[now], angles[now - 1], rig.tip_ids[:0])[0]
         columns["sensors"].append(
             hand_sensors(
                 cloud,
@@ -300,8 +278,8 @@ def roll_out(
     angles[0] = first_angles
     for t in range(1, frames):
         after = min(t + 1, frames - 1)
-        joints = _pose_joints(rig, rotation[t : t + 1], wrist[t : t + 1], angles[t - 1 : t])
         now, nxt = slice(t, t + 1), slice(after, after + 1)
+        joints = posed_hands(rig, rotation[now], wrist[now], angles[t - 1 : t], rig.tip_ids[:0])[0]
         previous = _unit(rig, angles[t - 1 : t])
         sensors = hand_sensors(
             cloud, part_poses[now], joints, rotation[now], wrist[now], rotation[nxt], wrist[nxt],

@@ -17,7 +17,13 @@ from cams.benchmark.runner import (
     run_benchmark,
     run_case,
 )
-from cams.benchmark.table import PAPER, benchmark_table, contact_sheet_image, table_markdown
+from cams.benchmark.table import (
+    PAPER,
+    benchmark_table,
+    contact_sheet_image,
+    method_seconds,
+    table_markdown,
+)
 
 __all__ = [
     "BENCHMARK_METHODS",
@@ -28,6 +34,7 @@ __all__ = [
     "check_checkpoints",
     "contact_sheet_image",
     "dataset_cases",
+    "method_seconds",
     "motion_cases",
     "motion_goals",
     "run_benchmark",

@@ -14,7 +14,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PAPER", "ROW_NAMES", "benchmark_table", "contact_sheet_image", "table_markdown"]
+__all__ = [
+    "PAPER",
+    "ROW_NAMES",
+    "benchmark_table",
+    "contact_sheet_image",
+    "method_seconds",
+    "table_markdown",
+]
 
 #: The paper's Table 2, overall Pen (%), Mov, Art, as issue 11 quotes them.
 PAPER = {
@@ -56,6 +63,16 @@ def benchmark_table(
                 "sequences": len(chosen),
             }
     return table
+
+
+def method_seconds(records: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Each piece of work's seconds (:func:`cams.synthesis.synthesize_methods`' timings),
+    summed over the cases."""
+    seconds: dict[str, float] = {}
+    for record in records:
+        for name, value in record.get("seconds", {}).items():
+            seconds[name] = seconds.get(name, 0.0) + value
+    return seconds
 
 
 def _cell(values: dict[str, Any] | None) -> str:

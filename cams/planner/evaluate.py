@@ -28,14 +28,28 @@ from cams.rotations import angular_displacement, rotation_6d_to_matrix
 __all__ = [
     "ModeClassifier",
     "moving_parts",
+    "part_motion",
     "prior_samples",
     "reconstruct",
     "reconstruction_metrics",
     "valid_samples",
 ]
 
-#: A part moves in a stage when its goal pose changes by more than this (metres, radians).
+#: A part moves in a stage when its pose changes by more than this (metres, radians).
 _MOVE_DISTANCE, _MOVE_ANGLE = 0.005, 0.05
+
+
+def part_motion(
+    start_rotation: np.ndarray,
+    end_rotation: np.ndarray,
+    start_shift: np.ndarray,
+    end_shift: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each part moved between two poses ((..., 3, 3) rotations, (..., 3) positions),
+    and by how much (the turn in radians plus the shift in metres)."""
+    angle = np.linalg.norm(angular_displacement(start_rotation, end_rotation), axis=-1)
+    shift = np.linalg.norm(end_shift - start_shift, axis=-1)
+    return (angle > _MOVE_ANGLE) | (shift > _MOVE_DISTANCE), angle + shift
 
 
 @torch.no_grad()
@@ -83,12 +97,12 @@ def reconstruction_metrics(out: PlannerOutput, batch: Batch) -> dict[str, float]
 
 def moving_parts(data: TrainingData) -> np.ndarray:
     """(S, P) bool: the parts whose goal pose changes in each stage in most training sequences."""
-    goals = data.arrays["goals"][torch.as_tensor(data.train)].double()  # (N, T, P, 9)
+    goals = data.arrays["goals"][torch.as_tensor(data.train)].double().numpy()  # (N, T, P, 9)
     rotation = rotation_6d_to_matrix(goals[..., :6])
-    angle = angular_displacement(rotation[:, :-1], rotation[:, 1:]).norm(dim=-1)
-    shift = (goals[:, 1:, :, 6:] - goals[:, :-1, :, 6:]).norm(dim=-1)
-    moved = (angle > _MOVE_ANGLE) | (shift > _MOVE_DISTANCE)
-    return (moved.double().mean(0) > 0.5).numpy()
+    moved, _ = part_motion(
+        rotation[:, :-1], rotation[:, 1:], goals[:, :-1, :, 6:], goals[:, 1:, :, 6:]
+    )
+    return np.asarray(moved.mean(0) > 0.5)
 
 
 def valid_samples(target_logits: Tensor, moving: np.ndarray) -> np.ndarray:

@@ -297,8 +297,7 @@ def synthesize_hand(
     frames = len(part_poses)
     tips, directions, weights = finger_targets(plan, part_poses)
     initial = _start_track(rig, start, tips, directions, weights)
-    fixed = np.zeros((1, frames), dtype=bool)
-    fixed[0, 0] = True
+    fixed = _start_held(frames)
     total = settings.stage1_steps + settings.stage2_steps * len(settings.stage2_rounds)
     done = [0]
 
@@ -342,12 +341,33 @@ def synthesize_hand(
     )
 
 
+def _start_held(frames: int) -> np.ndarray:
+    """(1, frames) bool: the fits hold frame 0, the given start hand."""
+    fixed = np.zeros((1, frames), dtype=bool)
+    fixed[0, 0] = True
+    return fixed
+
+
+def _scene(obj: ArticulatedObject, part_poses: np.ndarray) -> dict[str, Any]:
+    """What stage 2 and the baselines' refine push the hand out of, with frame 0 held: the
+    parts and the table, in :class:`~cams.fitting.FitTargets`' fields."""
+    from cams.fitting.table import table_mesh
+
+    frames = len(part_poses)
+    table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
+    return {
+        "meshes": [*obj.engine_meshes(), table_mesh()],
+        "part_poses": np.concatenate([part_poses, table], axis=1)[None],
+        "fixed_frames": _start_held(frames),
+    }
+
+
 def _stage2(
     rig: HandRig,
     obj: ArticulatedObject,
     part_poses: np.ndarray,
     start: Any,
-    patches: dict[str, np.ndarray],
+    patches: dict[str, Any],
     settings: SynthesisSettings,
     contact: bool,
     report: Any,
@@ -356,18 +376,11 @@ def _stage2(
     """Stage 2's rounds from the fit result ``start``: the patches' attraction (where
     ``contact``), the push-out of the parts and the table, the wrist kept near ``start``'s."""
     from cams.fitting import FitTargets, FitWeights, fit
-    from cams.fitting.table import table_mesh
 
-    frames = len(part_poses)
-    fixed = np.zeros((1, frames), dtype=bool)
-    fixed[0, 0] = True
-    table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
     targets = FitTargets(
         **patches,
-        meshes=[*obj.engine_meshes(), table_mesh()],
-        part_poses=np.concatenate([part_poses, table], axis=1)[None],
+        **_scene(obj, part_poses),
         wrist_reference=start.wrist.detach().double().numpy(),
-        fixed_frames=fixed,
     )
     current, losses = start, {}
     for smoothness in settings.stage2_rounds:
@@ -417,12 +430,7 @@ def refine_penetration(
     import torch
 
     from cams.fitting import FitTargets, FitWeights, fit, variables_to_pose
-    from cams.fitting.table import table_mesh
 
-    frames = len(part_poses)
-    fixed = np.zeros((1, frames), dtype=bool)
-    fixed[0, 0] = True
-    table = np.broadcast_to(np.eye(4), (frames, 1, 4, 4))
     dtype = rig.model.v_template.dtype
     with torch.no_grad():
         tips = rig.pose(
@@ -434,11 +442,9 @@ def refine_penetration(
         ).vertices
     targets = FitTargets(
         tips=tips.double().numpy()[None],
-        meshes=[*obj.engine_meshes(), table_mesh()],
-        part_poses=np.concatenate([part_poses, table], axis=1)[None],
+        **_scene(obj, part_poses),
         wrist_reference=track.wrist[None],
         prior_angles=track.angles[None],
-        fixed_frames=fixed,
     )
     weights = FitWeights(
         penetration=settings.penetration,
